@@ -1,0 +1,175 @@
+//! The typed description of one indentation job (SPEC §1.2), shared by the
+//! FE pipeline (prepare, run, post) and the solver backends.
+//!
+//! Inside the program everything is SI. The decks work in mm–N–MPa (better
+//! conditioned); the conversion happens only where a deck or a mesh file is
+//! written or read, and every such file names its units.
+
+use serde::{Deserialize, Serialize};
+
+/// Constitutive law of the deformable block.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "law", rename_all = "snake_case")]
+pub enum Material {
+    /// Linear elastic only (used for the Hertz reference).
+    Elastic {
+        /// Young's modulus, Pa.
+        e_pa: f64,
+        /// Poisson's ratio.
+        nu: f64,
+    },
+    /// J2 plasticity, perfectly plastic with yield stress `sigma0_pa`.
+    PerfectPlastic {
+        /// Young's modulus, Pa.
+        e_pa: f64,
+        /// Poisson's ratio.
+        nu: f64,
+        /// Yield stress, Pa.
+        sigma0_pa: f64,
+    },
+    /// J2 plasticity with Johnson–Cook hardening without rate and
+    /// temperature terms: σ_y = A + B·ε_p^n.
+    JohnsonCook {
+        /// Young's modulus, Pa.
+        e_pa: f64,
+        /// Poisson's ratio.
+        nu: f64,
+        /// A, Pa.
+        a_pa: f64,
+        /// B, Pa.
+        b_pa: f64,
+        /// n (dimensionless).
+        n: f64,
+    },
+}
+
+impl Material {
+    /// Body 1 of SPEC §1.2: copper, E = 110 GPa, ν = 0.3, σ0 = 314 MPa.
+    pub fn copper() -> Self {
+        Material::PerfectPlastic {
+            e_pa: 110e9,
+            nu: 0.3,
+            sigma0_pa: 314e6,
+        }
+    }
+
+    /// Body 2 of SPEC §1.2: case-hardened 16MnCr5, E = 210 GPa, ν = 0.3,
+    /// σ_y = 588 MPa + 680 MPa·ε_p^0.4.
+    pub fn steel_16mncr5() -> Self {
+        Material::JohnsonCook {
+            e_pa: 210e9,
+            nu: 0.3,
+            a_pa: 588e6,
+            b_pa: 680e6,
+            n: 0.4,
+        }
+    }
+
+    /// Young's modulus, Pa.
+    pub fn e_pa(&self) -> f64 {
+        match *self {
+            Material::Elastic { e_pa, .. }
+            | Material::PerfectPlastic { e_pa, .. }
+            | Material::JohnsonCook { e_pa, .. } => e_pa,
+        }
+    }
+
+    /// Poisson's ratio.
+    pub fn nu(&self) -> f64 {
+        match *self {
+            Material::Elastic { nu, .. }
+            | Material::PerfectPlastic { nu, .. }
+            | Material::JohnsonCook { nu, .. } => nu,
+        }
+    }
+
+    /// Initial yield stress, Pa (infinite for the elastic law).
+    pub fn initial_yield_pa(&self) -> f64 {
+        match *self {
+            Material::Elastic { .. } => f64::INFINITY,
+            Material::PerfectPlastic { sigma0_pa, .. } => sigma0_pa,
+            Material::JohnsonCook { a_pa, .. } => a_pa,
+        }
+    }
+}
+
+/// The rigid indenter's lower surface in the rotated frame, sampled on a
+/// regular grid: `height_m[iy * nx + ix]` is the height above the
+/// particle's lowest point at `(x0_m + ix·dx_m, y0_m + iy·dy_m)`; the
+/// lowest point (first contact) sits at x = y = 0. Where the ray misses the
+/// particle the value is [`HeightField::MISS_M`].
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct HeightField {
+    /// Points along x.
+    pub nx: usize,
+    /// Points along y.
+    pub ny: usize,
+    /// x of the first column, m.
+    pub x0_m: f64,
+    /// y of the first row, m.
+    pub y0_m: f64,
+    /// Spacing along x, m.
+    pub dx_m: f64,
+    /// Spacing along y, m.
+    pub dy_m: f64,
+    /// Heights, m, row-major (y outer, x inner).
+    pub height_m: Vec<f64>,
+}
+
+impl HeightField {
+    /// Value stored where a ray misses the particle: 1 m, far above any gap.
+    pub const MISS_M: f64 = 1.0;
+}
+
+/// Geometry and grading of the deformable block's mesh. The block occupies
+/// `[-half_width, half_width]² × [-depth, 0]`, its top face z = 0 touches
+/// the indenter's lowest point at the origin. The element size is
+/// `h_fine + grading·ρ` (ρ = distance from the origin), capped at `h_max`.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct MeshSpec {
+    /// Half-width of the block in x and y, m.
+    pub half_width_m: f64,
+    /// Depth of the block, m.
+    pub depth_m: f64,
+    /// Element size at the first contact point, m.
+    pub h_fine_m: f64,
+    /// Growth of the element size with distance (dimensionless).
+    pub grading: f64,
+    /// Largest element size, m.
+    pub h_max_m: f64,
+}
+
+/// Load stepping and nonlinear-solver settings of one job.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct Control {
+    /// Stop when the reaction force reaches this, N.
+    pub force_target_n: f64,
+    /// Stop when the indentation depth reaches this, m.
+    pub depth_max_m: f64,
+    /// Number of equal depth increments planned to reach `depth_max_m`
+    /// (the solver may cut steps and stops early at the force target).
+    pub n_steps: usize,
+    /// Penalty stiffness as a multiple of E/h_fine.
+    pub penalty_factor: f64,
+    /// Relative residual tolerance of Newton.
+    pub newton_rtol: f64,
+    /// Newton iterations before a step is cut.
+    pub max_newton_its: usize,
+    /// Step halvings allowed per step before the job fails.
+    pub max_cutbacks: usize,
+}
+
+/// One recorded load step of a job.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct StepRecord {
+    /// Indentation depth (rigid-body displacement of the indenter), m.
+    pub depth_m: f64,
+    /// Reaction force on the indenter, N.
+    pub force_n: f64,
+    /// Contact area (penetrating part of the top surface), m².
+    pub area_m2: f64,
+    /// Newton iterations of this step.
+    pub newton_its: usize,
+    /// Step halvings needed for this step.
+    pub cutbacks: usize,
+}
