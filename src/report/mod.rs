@@ -1,1 +1,3 @@
-//! (module under construction: see ARCHITECTURE.md)
+//! Reports: plots and tables shared by the stages.
+
+pub mod plot;

@@ -1,0 +1,2 @@
+//! Topography stamping benchmark (filled in below by the topography stage).
+fn main() {}

@@ -1,0 +1,354 @@
+//! Solver backends of the FE stage (SPEC §1.2, §4): what differs between
+//! FreeFEM and dolfinx, and nothing else.
+//!
+//! A backend turns one [`JobInput`] (material, block mesh spec, load
+//! control, indenter height field) into files in a job folder plus the
+//! external commands that solve it, and reads the solver's outputs back
+//! into a [`JobOutput`]. Running the commands (in parallel, with logs and a
+//! cache) is the pipeline's business (`fe::run`); [`run_job_blocking`] is a
+//! minimal sequential runner for tests and examples.
+//!
+//! The contract every backend's outputs follow is written down in
+//! `templates/README.md`: a per-step CSV `steps.csv`
+//! (`step,d_mm,F_N,area_mm2,newton_its,cutbacks`, flushed after every step)
+//! and a final `status.json`.
+
+pub mod freefem;
+
+use crate::fe::job::{Control, HeightField, Material, MeshSpec, StepRecord};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Name of the per-step CSV every backend's deck writes into the job folder.
+pub const STEPS_FILE: &str = "steps.csv";
+/// Name of the final status JSON every backend's deck writes into the job folder.
+pub const STATUS_FILE: &str = "status.json";
+/// Header line of [`STEPS_FILE`] (units in the column names).
+pub const STEPS_HEADER: &str = "step,d_mm,F_N,area_mm2,newton_its,cutbacks";
+
+/// Errors of a solver backend. Each names the file, program or value
+/// concerned and what to do about it.
+#[derive(Debug, thiserror::Error)]
+pub enum BackendError {
+    /// The solver (or mesher) cannot be started.
+    #[error("cannot run `{program}` ({source}); install it with: {install}")]
+    MissingProgram {
+        /// The program as invoked.
+        program: String,
+        /// The command that installs it (Debian).
+        install: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A program ran but did not behave as expected (e.g. no version banner).
+    #[error("`{program}` failed: {reason}")]
+    ProgramFailed {
+        /// The command line.
+        program: String,
+        /// What went wrong (exit status, the tail of its log).
+        reason: String,
+    },
+    /// A job folder file could not be read or written.
+    #[error("{action} {path}: {source}")]
+    Io {
+        /// What was attempted.
+        action: &'static str,
+        /// The file or folder.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A template failed to render (a bug in the template or its context).
+    #[error("template {name} failed to render: {message}")]
+    Template {
+        /// Template name (e.g. `freefem/indent.edp`).
+        name: String,
+        /// Tera's message, with its causes.
+        message: String,
+    },
+    /// The job description cannot be solved as given.
+    #[error("job {label}: invalid input: {reason}")]
+    InvalidJob {
+        /// The job's label.
+        label: String,
+        /// What is wrong and which value.
+        reason: String,
+    },
+    /// A solver output file is missing or malformed.
+    #[error("{path}: {reason}")]
+    BadOutput {
+        /// The output file.
+        path: PathBuf,
+        /// What is wrong (line number, field); a missing status file means
+        /// the solver did not finish: look at its log in the job folder.
+        reason: String,
+    },
+}
+
+impl BackendError {
+    /// Shortcut for [`BackendError::Io`].
+    pub fn io(action: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        BackendError::Io {
+            action,
+            path: path.into(),
+            source,
+        }
+    }
+}
+
+/// Everything one indentation job needs (SPEC §1.2). SI units throughout.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct JobInput {
+    /// Constitutive law of the block.
+    pub material: Material,
+    /// Block geometry and mesh grading.
+    pub mesh: MeshSpec,
+    /// Load stepping and Newton settings.
+    pub control: Control,
+    /// The rigid indenter's lower surface, lowest point at x = y = 0.
+    pub height_field: HeightField,
+    /// Free-text job label (written into the deck header and the status file).
+    pub label: String,
+}
+
+/// Why a job that finished stopped.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The reaction force reached `Control::force_target_n`.
+    ForceTarget,
+    /// The depth reached `Control::depth_max_m` before the force target.
+    DepthLimit,
+}
+
+/// Final state of a job.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum JobStatus {
+    /// The load stepping ended normally.
+    Completed {
+        /// Which stop criterion ended it.
+        reason: StopReason,
+    },
+    /// A step could not be converged within `max_cutbacks` halvings (the
+    /// steps before it are valid and kept in [`JobOutput::steps`]).
+    Failed {
+        /// Depth, Newton history or other cause, as the deck reported it.
+        reason: String,
+    },
+}
+
+/// What a finished (or failed) job produced.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct JobOutput {
+    /// Converged load steps in order (SI); depth and force start above 0.
+    pub steps: Vec<StepRecord>,
+    /// Completed or failed.
+    pub status: JobStatus,
+    /// Unknowns of the discrete problem (displacement DOFs incl. constrained ones).
+    pub dofs: usize,
+    /// Wall time of the solver process from mesh load to status file, s.
+    pub solver_wall_s: f64,
+    /// CPU time of the solver process, s.
+    pub solver_cpu_s: f64,
+    /// Time split reported by the deck (solver-specific keys; FreeFEM:
+    /// `assembly_s`, `solve_s` (factorisation + solve), `return_map_s`,
+    /// `failed_steps_s`, `mesh_load_s`, `newton_its_total`, `cutbacks_total`).
+    pub timings: serde_json::Value,
+}
+
+/// A solver backend (SPEC §4): writes a job's files and reads its results.
+/// Implementations must be cheap to construct and must not run the solver
+/// inside [`Backend::write_job`].
+pub trait Backend {
+    /// Short name used in folder names and manifests: `"freefem"`, `"dolfinx"`.
+    fn name(&self) -> &'static str;
+
+    /// Version string reported by the solver itself (runs it briefly). A
+    /// missing solver gives [`BackendError::MissingProgram`] with the
+    /// install command.
+    fn version(&self) -> Result<String, BackendError>;
+
+    /// Template name → template text of every template this backend
+    /// renders (part of the job content hash: a changed deck invalidates
+    /// cached results).
+    fn templates(&self) -> BTreeMap<String, String>;
+
+    /// Writes everything the job needs into `dir` (created if missing):
+    /// mesh geometry, height field file, deck. Returns the commands to run
+    /// in order, each with its program, arguments, environment and working
+    /// folder (`dir`) set; stdout/stderr are left to the runner.
+    fn write_job(&self, job: &JobInput, dir: &Path) -> Result<Vec<Command>, BackendError>;
+
+    /// Parses the outputs in `dir` after the commands ran. A missing status
+    /// file is [`BackendError::BadOutput`] (the solver did not finish); a
+    /// status `failed` is a successful read with [`JobStatus::Failed`].
+    fn read_result(&self, dir: &Path) -> Result<JobOutput, BackendError>;
+}
+
+/// Runs `backend`'s commands for `job` in `dir` one after another, writing
+/// each command's stdout and stderr to `dir/run.log`, then reads the
+/// result. A command exiting non-zero is [`BackendError::ProgramFailed`]
+/// with the log's tail, unless the deck still wrote its status file (a
+/// failed job is a result, not an error).
+pub fn run_job_blocking(
+    backend: &dyn Backend,
+    job: &JobInput,
+    dir: &Path,
+) -> Result<JobOutput, BackendError> {
+    let cmds = backend.write_job(job, dir)?;
+    let log_path = dir.join("run.log");
+    let mut log = String::new();
+    for mut cmd in cmds {
+        let line = format!("{cmd:?}");
+        let out = cmd.output().map_err(|e| BackendError::MissingProgram {
+            program: cmd.get_program().to_string_lossy().into_owned(),
+            install: "apt-get install -y --no-install-recommends gmsh freefem++ libfreefem++"
+                .into(),
+            source: e,
+        })?;
+        log.push_str(&format!("$ {line}\n"));
+        log.push_str(&String::from_utf8_lossy(&out.stdout));
+        log.push_str(&String::from_utf8_lossy(&out.stderr));
+        std::fs::write(&log_path, &log)
+            .map_err(|e| BackendError::io("cannot write log", &log_path, e))?;
+        if !out.status.success() && !dir.join(STATUS_FILE).exists() {
+            let tail: String = log
+                .lines()
+                .rev()
+                .take(15)
+                .collect::<Vec<_>>()
+                .into_iter()
+                .rev()
+                .collect::<Vec<_>>()
+                .join("\n");
+            return Err(BackendError::ProgramFailed {
+                program: line,
+                reason: format!("{} (log {}):\n{tail}", out.status, log_path.display()),
+            });
+        }
+    }
+    backend.read_result(dir)
+}
+
+/// Parses a [`STEPS_FILE`] (deck units mm, N, mm²) into SI step records.
+pub fn parse_steps_csv(path: &Path) -> Result<Vec<StepRecord>, BackendError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| BackendError::io("cannot read", path, e))?;
+    let bad = |reason: String| BackendError::BadOutput {
+        path: path.to_owned(),
+        reason,
+    };
+    let mut lines = text.lines();
+    match lines.next() {
+        Some(h) if h.trim() == STEPS_HEADER => {}
+        other => {
+            return Err(bad(format!(
+                "header is {other:?}, expected {STEPS_HEADER:?}"
+            )))
+        }
+    }
+    let mut steps = Vec::new();
+    for (i, line) in lines.enumerate() {
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        if f.len() != 6 {
+            return Err(bad(format!(
+                "line {}: {} fields, expected 6: {line:?}",
+                i + 2,
+                f.len()
+            )));
+        }
+        let num = |k: usize| -> Result<f64, BackendError> {
+            f[k].parse::<f64>()
+                .map_err(|e| bad(format!("line {}: field {} {:?}: {e}", i + 2, k + 1, f[k])))
+        };
+        let int = |k: usize| -> Result<usize, BackendError> {
+            let v = num(k)?;
+            if v < 0.0 || v.fract() != 0.0 {
+                return Err(bad(format!(
+                    "line {}: field {} = {v} is not a count",
+                    i + 2,
+                    k + 1
+                )));
+            }
+            Ok(v as usize)
+        };
+        steps.push(StepRecord {
+            depth_m: num(1)? * 1e-3,
+            force_n: num(2)?,
+            area_m2: num(3)? * 1e-6,
+            newton_its: int(4)?,
+            cutbacks: int(5)?,
+        });
+    }
+    Ok(steps)
+}
+
+/// Inputs of a job that a backend can check before writing anything:
+/// positive sizes, a height field that covers the origin, sane control.
+pub fn validate_job(job: &JobInput) -> Result<(), BackendError> {
+    let bad = |reason: String| BackendError::InvalidJob {
+        label: job.label.clone(),
+        reason,
+    };
+    let m = &job.mesh;
+    for (name, v) in [
+        ("mesh.half_width_m", m.half_width_m),
+        ("mesh.depth_m", m.depth_m),
+        ("mesh.h_fine_m", m.h_fine_m),
+        ("mesh.h_max_m", m.h_max_m),
+        ("control.depth_max_m", job.control.depth_max_m),
+        ("control.force_target_n", job.control.force_target_n),
+        ("control.penalty_factor", job.control.penalty_factor),
+        ("control.newton_rtol", job.control.newton_rtol),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(format!("{name} = {v} must be positive and finite")));
+        }
+    }
+    if !(m.grading.is_finite() && m.grading >= 0.0) {
+        return Err(bad(format!("mesh.grading = {} must be ≥ 0", m.grading)));
+    }
+    if m.h_fine_m > m.h_max_m {
+        return Err(bad(format!(
+            "mesh.h_fine_m = {} exceeds mesh.h_max_m = {}",
+            m.h_fine_m, m.h_max_m
+        )));
+    }
+    if job.control.n_steps == 0 || job.control.max_newton_its == 0 {
+        return Err(bad("control.n_steps and max_newton_its must be ≥ 1".into()));
+    }
+    let hf = &job.height_field;
+    if hf.nx < 2 || hf.ny < 2 || hf.height_m.len() != hf.nx * hf.ny {
+        return Err(bad(format!(
+            "height field is {}×{} with {} values (needs ≥ 2×2 and nx·ny values)",
+            hf.nx,
+            hf.ny,
+            hf.height_m.len()
+        )));
+    }
+    if !(hf.dx_m > 0.0 && hf.dy_m > 0.0) {
+        return Err(bad(format!(
+            "height field spacing dx = {}, dy = {} must be positive",
+            hf.dx_m, hf.dy_m
+        )));
+    }
+    let x1 = hf.x0_m + (hf.nx - 1) as f64 * hf.dx_m;
+    let y1 = hf.y0_m + (hf.ny - 1) as f64 * hf.dy_m;
+    if !(hf.x0_m <= 0.0 && x1 >= 0.0 && hf.y0_m <= 0.0 && y1 >= 0.0) {
+        return Err(bad(format!(
+            "height field [{}, {x1}] × [{}, {y1}] m does not contain the first contact point (0, 0)",
+            hf.x0_m, hf.y0_m
+        )));
+    }
+    if let Some(v) = hf.height_m.iter().find(|v| !v.is_finite()) {
+        return Err(bad(format!("height field holds a non-finite value {v}")));
+    }
+    Ok(())
+}
