@@ -1,5 +1,7 @@
 //! The `tribo` command line: parse, call one stage, print.
 
+mod cli;
+
 use clap::{Parser, Subcommand};
 
 /// Hard non-spherical particles in tribological three-body systems.
@@ -11,9 +13,29 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Load a particle, find its support orientations, write orientations.json and height-map.png.
+    Particle(cli::particle::ParticleArgs),
+    /// Run prepared FE jobs (N at a time, cached) and build the curve library.
+    FeRun(cli::fe_run::FeRunArgs),
+    /// Simulate the specimen dynamics on the particles (SPEC §2).
+    Simulate(cli::simulate::SimulateArgs),
+    /// Run a scene file end to end (only the effects it names).
+    Run(cli::run::RunArgs),
+    /// Run a design of experiments over seeds and write its report.
+    Doe(cli::doe::DoeArgs),
+    /// What accuracy costs in time: every knob's error against wall time.
+    Accuracy(cli::accuracy::AccuracyArgs),
+}
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    match cli.command {}
+    match cli.command {
+        Command::Particle(a) => cli::particle::run(a),
+        Command::FeRun(a) => cli::fe_run::run(a),
+        Command::Simulate(a) => cli::simulate::run(a),
+        Command::Run(a) => cli::run::run(a),
+        Command::Doe(a) => cli::doe::run(a),
+        Command::Accuracy(a) => cli::accuracy::run(a),
+    }
 }

@@ -17,6 +17,9 @@
 //! and `"analytic"` for libraries built from an analytic contact model (test
 //! fixtures only, never shipped as FE results).
 
+pub mod analytic;
+pub mod eval;
+
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 

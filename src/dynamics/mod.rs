@@ -1,1 +1,104 @@
-//! (module under construction: see ARCHITECTURE.md)
+//! The dynamics model (SPEC §2): the specimen's vertical motion on the
+//! rolling and sliding particles in the gap of a lapping tribometer.
+//!
+//! * [`config`]: [`SimConfig`] (every parameter, SPEC defaults, serde) and
+//!   [`Effects`] (switchable model effects).
+//! * [`tribometer`]: disc kinematics, footprint, chamfers, gap height.
+//! * [`particles`]: particle sampling (Eq. 4) and per-particle state.
+//! * [`integrator`]: the ROS2 W-method step (L-stable, embedded error estimate).
+//! * [`sim`]: the event-driven simulation ([`simulate`]).
+//! * [`output`]: time series, per-particle histories, summary, plot, and
+//!   the topography tracks ([`output::tracks`]).
+//!
+//! # Integration scheme (SPEC §2.2)
+//! State: `(z2, ż2, Q = ∫F_N dt, Φ_1 … Φ_n)`. Between events every particle's
+//! motion type λ is fixed, so its centre is an exact function of time (a
+//! rotation about the disc axis at (1 − λ)·ω_L), and a rolling particle's
+//! rotation is `R(t) = R_z((t − t_a)·ω_L/2) · exp(Φ(t)·[e_ρ(θ_a)]×) · R_a`
+//! (exact for the rolling rule ω_xy = (v1y, −v1x)/h, ω_z = ω_L/2), with one
+//! scalar rolling angle per particle `dΦ/dt = |v1|/h(x(t), y(t))` integrated
+//! in the ODE with the specimen. Nothing is frozen over a step: the paper's
+//! first-order bias is gone (convergence shown in tests/dynamics_*.rs).
+//! Contact onset/release (root of `h_local − h*_k(0)`) and the inlet-hold
+//! release are located as events on the step's cubic Hermite interpolant
+//! and the step is retaken up to the event; footprint crossings and
+//! re-entry are scheduled exactly (analytic in time). Forces change
+//! discontinuously only at scheduled events (a particle entering through a
+//! side edge or leaving the footprint while loaded).
+
+pub mod config;
+pub mod integrator;
+pub mod output;
+pub mod particles;
+pub mod sim;
+pub mod tribometer;
+
+pub use config::{Effects, InitialParticle, SimConfig};
+pub use sim::{simulate, simulate_with, SimResult};
+
+use std::path::PathBuf;
+
+/// Errors of the dynamics stage.
+#[derive(Debug, thiserror::Error)]
+pub enum DynamicsError {
+    /// A configuration value is out of range.
+    #[error("invalid simulation parameter {field} = {value}: {reason}")]
+    InvalidConfig {
+        /// The field of [`SimConfig`].
+        field: String,
+        /// Its value.
+        value: String,
+        /// What is allowed.
+        reason: String,
+    },
+    /// The curve library is unusable.
+    #[error(transparent)]
+    Curve(#[from] crate::curves::CurveError),
+    /// No orientation fits under the initial gap.
+    #[error(
+        "particle {particle} does not fit under the initial gap {gap_m:e} m at ({x_m:e}, {y_m:e}) \
+         after {attempts} orientation redraws (the smallest library height is {h_min_m:e} m): \
+         increase h0_initial_m or switch off effects.initial_overlap_redraw"
+    )]
+    NoFit {
+        /// Particle index.
+        particle: usize,
+        /// Local gap, m.
+        gap_m: f64,
+        /// Position x, m.
+        x_m: f64,
+        /// Position y, m.
+        y_m: f64,
+        /// Redraws tried.
+        attempts: usize,
+        /// Smallest zero-force height of the library, m.
+        h_min_m: f64,
+    },
+    /// The integrator could not continue.
+    #[error(
+        "integrator failed at t = {t_s} s: {reason} (try a looser rtol, or check the library \
+         for extreme stiffness)"
+    )]
+    Integrator {
+        /// Time, s.
+        t_s: f64,
+        /// What happened.
+        reason: String,
+    },
+    /// Writing an output failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Drawing the plot failed.
+    #[error("cannot draw {path}: {reason}")]
+    Plot {
+        /// The image file.
+        path: PathBuf,
+        /// The cause.
+        reason: String,
+    },
+}

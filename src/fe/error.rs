@@ -76,6 +76,17 @@ pub enum FeError {
     /// The finished library failed validation.
     #[error(transparent)]
     Curve(#[from] crate::curves::CurveError),
+    /// `--solver` names no backend of this build.
+    #[error("unknown or unavailable solver backend {name:?}; available: {available}")]
+    UnknownSolver {
+        /// The requested name.
+        name: String,
+        /// The backends this build has.
+        available: String,
+    },
+    /// The solver backend failed (missing program, template, output).
+    #[error(transparent)]
+    Backend(#[from] crate::fe::backend::BackendError),
 }
 
 impl FeError {

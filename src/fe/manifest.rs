@@ -259,8 +259,8 @@ impl Manifest {
 
     /// Reads a manifest and checks its invariants.
     pub fn load(path: &Path) -> Result<Self, FeError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| FeError::io("cannot read manifest", path, e))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| FeError::io("cannot read manifest", path, e))?;
         let m: Manifest = serde_json::from_str(&text).map_err(|source| FeError::Json {
             path: path.to_owned(),
             what: "job manifest (tribo-fe-manifest/1)",
@@ -332,11 +332,37 @@ impl Manifest {
     }
 }
 
+/// A folder name made of the particle name: ASCII letters, digits, `.`,
+/// `_` and `-` kept, anything else `_`.
+pub fn folder_name(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' || c == '_' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() {
+        "particle".into()
+    } else {
+        s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn inputs() -> (HeightField, Material, MeshSpec, Control, BTreeMap<String, String>) {
+    fn inputs() -> (
+        HeightField,
+        Material,
+        MeshSpec,
+        Control,
+        BTreeMap<String, String>,
+    ) {
         let hf = HeightField {
             nx: 2,
             ny: 2,
@@ -367,7 +393,14 @@ mod tests {
         (hf, Material::copper(), mesh, control, t)
     }
 
-    fn h(hf: &HeightField, m: &Material, me: &MeshSpec, c: &Control, t: &BTreeMap<String, String>, v: &str) -> String {
+    fn h(
+        hf: &HeightField,
+        m: &Material,
+        me: &MeshSpec,
+        c: &Control,
+        t: &BTreeMap<String, String>,
+        v: &str,
+    ) -> String {
         job_hash(&JobHashInput {
             height_field: hf,
             material: m,
@@ -387,7 +420,10 @@ mod tests {
         let mut hf2 = hf.clone();
         hf2.height_m[1] += 1e-12;
         assert_ne!(base, h(&hf2, &m, &me, &c, &t, "4.11"));
-        assert_ne!(base, h(&hf, &Material::steel_16mncr5(), &me, &c, &t, "4.11"));
+        assert_ne!(
+            base,
+            h(&hf, &Material::steel_16mncr5(), &me, &c, &t, "4.11")
+        );
         let mut me2 = me;
         me2.h_fine_m *= 0.5;
         assert_ne!(base, h(&hf, &m, &me2, &c, &t, "4.11"));

@@ -280,9 +280,27 @@ impl SphericalTriangulation {
             }
         };
         *facet_hint = f;
-        let l = [l[0].max(0.0), l[1].max(0.0), l[2].max(0.0)];
+        // Coordinates within round-off of zero are zero: this makes g_i
+        // exactly 1 at support vector i ((r_k × r_i)·r_i is not exactly 0
+        // in floating point) and costs a relative 1e-14 of continuity.
+        let s = l[0].max(0.0) + l[1].max(0.0) + l[2].max(0.0);
+        let snap = |x: f64| if x <= Self::SNAP_REL * s { 0.0 } else { x };
+        let l = [snap(l[0]), snap(l[1]), snap(l[2])];
         let s = l[0] + l[1] + l[2];
         let t = self.facets[f];
+        // Exactly at a support vector (within 1e-13 rad): g = 1 there.
+        let imax = if l[0] >= l[1] && l[0] >= l[2] {
+            0
+        } else if l[1] >= l[2] {
+            1
+        } else {
+            2
+        };
+        if r.cross(&self.vectors[t[imax]]).norm() <= Self::VERTEX_SNAP_RAD * r.norm() {
+            let mut w = [(t[0], 0.0), (t[1], 0.0), (t[2], 0.0)];
+            w[imax].1 = 1.0;
+            return w;
+        }
         if s > 0.0 && s.is_finite() {
             [(t[0], l[0] / s), (t[1], l[1] / s), (t[2], l[2] / s)]
         } else {
@@ -294,6 +312,10 @@ impl SphericalTriangulation {
     /// Relative tolerance of the walk's inside test (a coordinate this much
     /// below zero, relative to ‖r‖, counts as on the edge).
     const WALK_TOL: f64 = 1e-13;
+    /// Barycentric coordinates below this fraction of their sum are zeroed.
+    const SNAP_REL: f64 = 1e-14;
+    /// A query this close to a support vector (rad) gets weight exactly 1.
+    const VERTEX_SNAP_RAD: f64 = 1e-13;
 
     fn lambda_scale(&self, r: &Vector3<f64>) -> f64 {
         r.norm()

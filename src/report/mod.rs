@@ -1,3 +1,6 @@
 //! Reports: plots and tables shared by the stages.
 
 pub mod plot;
+pub mod stats;
+pub mod doe;
+pub mod accuracy;

@@ -28,7 +28,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 
 /// Facets whose unit normal has |n_z| below this count as vertical: they
 /// constrain only (x, y).
-pub(crate) const VERTICAL_NZ: f64 = 1e-12;
+const VERTICAL_NZ: f64 = 1e-12;
 
 /// Convex hull of a particle in its body frame, prepared for stamping.
 #[derive(Debug, Clone)]
@@ -39,9 +39,13 @@ pub struct ParticleHull {
     /// `nbr[nbr_start[i]..nbr_start[i + 1]]`.
     pub(crate) nbr_start: Vec<u32>,
     pub(crate) nbr: Vec<u32>,
-    /// Compressed vertex → facet incidence, same layout.
-    pub(crate) vf_start: Vec<u32>,
-    pub(crate) vf: Vec<u32>,
+    /// Hull triangles (vertex indices).
+    pub(crate) tris: Vec<[u32; 3]>,
+    /// Outward unit normals of the triangles, body frame.
+    pub(crate) tri_normal_body: Vec<Vector3<f64>>,
+    /// Compressed vertex → triangle incidence, same layout.
+    pub(crate) vt_start: Vec<u32>,
+    pub(crate) vt: Vec<u32>,
     /// Facet outward unit normals in the body frame (coplanar hull triangles
     /// merged into one facet).
     pub(crate) facet_normal_body: Vec<Vector3<f64>>,
@@ -210,42 +214,58 @@ impl ParticleHull {
         }
         // Vertex adjacency (unique edges) and vertex → facet incidence.
         let mut adj: Vec<Vec<u32>> = vec![Vec::new(); nv];
-        let mut vfl: Vec<Vec<u32>> = vec![Vec::new(); nv];
+        let mut vtl: Vec<Vec<u32>> = vec![Vec::new(); nv];
         for (ti, t) in tris.iter().enumerate() {
             for k in 0..3 {
                 let (a, b) = (t[k], t[(k + 1) % 3]);
                 adj[a as usize].push(b);
                 adj[b as usize].push(a);
-                vfl[t[k] as usize].push(facet_of_tri[ti]);
+                vtl[t[k] as usize].push(ti as u32);
             }
         }
         let mut nbr_start = Vec::with_capacity(nv + 1);
         let mut nbr = Vec::new();
-        let mut vf_start = Vec::with_capacity(nv + 1);
-        let mut vf = Vec::new();
+        let mut vt_start = Vec::with_capacity(nv + 1);
+        let mut vt = Vec::new();
         for i in 0..nv {
+            vt_start.push(vt.len() as u32);
+            vt.extend_from_slice(&vtl[i]);
             adj[i].sort_unstable();
             adj[i].dedup();
-            vfl[i].sort_unstable();
-            vfl[i].dedup();
             nbr_start.push(nbr.len() as u32);
             nbr.extend_from_slice(&adj[i]);
-            vf_start.push(vf.len() as u32);
-            vf.extend_from_slice(&vfl[i]);
         }
         nbr_start.push(nbr.len() as u32);
-        vf_start.push(vf.len() as u32);
+        vt_start.push(vt.len() as u32);
         let radius_m = verts.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        // Volume by the divergence theorem over the triangles; ~0 for coplanar input.
+        let volume_m3: f64 = tris
+            .iter()
+            .zip(&tri_n)
+            .zip(&tri_area)
+            .map(|((t, n), a2)| 0.5 * a2 * n.dot(&(verts[t[0] as usize] - centroid)) / 3.0)
+            .sum();
+        let span = verts
+            .iter()
+            .map(|v| (v - centroid).norm())
+            .fold(0.0, f64::max);
+        if !(volume_m3 > 1e-9 * span.powi(3)) {
+            return Err(degenerate(format!(
+                "the hull has (almost) no volume ({volume_m3:.3e} m³ for a span of {span:.3e} m): the points are coplanar"
+            )));
+        }
         Ok(ParticleHull {
             vertices_body_m: verts,
             nbr_start,
             nbr,
-            vf_start,
-            vf,
+            n_triangles: tris.len(),
+            tris,
+            tri_normal_body: tri_n,
+            vt_start,
+            vt,
             facet_normal_body,
             facet_offset_m,
             radius_m,
-            n_triangles: tris.len(),
         })
     }
 

@@ -13,6 +13,7 @@
 //! (`step,d_mm,F_N,area_mm2,newton_its,cutbacks`, flushed after every step)
 //! and a final `status.json`.
 
+pub mod dolfinx;
 pub mod freefem;
 
 use crate::fe::job::{Control, HeightField, Material, MeshSpec, StepRecord};

@@ -1,0 +1,184 @@
+//! `tribo accuracy [--out DIR]`: what accuracy costs in time — for every
+//! knob (FE level, support orientations, integrator rtol, topography
+//! resolution) the error against the finest setting and the wall time, as
+//! a Markdown table (printed and written) and a plot.
+
+use anyhow::Context;
+use clap::Args;
+use std::path::PathBuf;
+use std::time::Instant;
+use tribo::curves::eval::CurveTable;
+use tribo::report::accuracy::{
+    fe_ladder_rows, orientation_rows, rtol_rows, topography_rows, write_accuracy, RunStats,
+    TopoStats,
+};
+use tribo::scene::pipeline::{resolve_library, RunOptions};
+use tribo::scene::{resolve, Effect, Scene};
+
+/// Measure every accuracy knob against wall time.
+#[derive(Args, Debug)]
+pub struct AccuracyArgs {
+    /// Output folder (accuracy.md, accuracy.json, accuracy.png).
+    #[arg(long, default_value = "results/accuracy")]
+    pub out: PathBuf,
+    /// Fixed scene of the rtol and topography knobs (default: the paper's
+    /// test 2, n_p = 10, with --travel).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Disc travel of the fixed scene, m.
+    #[arg(long, default_value_t = 0.05)]
+    pub travel: f64,
+    /// rtol ladder (comma-separated); the smallest is the reference.
+    #[arg(long, default_value = "1e-3,1e-4,1e-5,1e-6,1e-7")]
+    pub rtols: String,
+    /// Topography grid spacings, m (comma-separated); the smallest is the reference.
+    #[arg(long, default_value = "80e-6,40e-6,20e-6,10e-6")]
+    pub resolutions: String,
+    /// Extra orientation pairs to compare (comma-separated).
+    #[arg(long, default_value = "0,1,2,4,8,16")]
+    pub extra: String,
+    /// Random test orientations of the orientation knob.
+    #[arg(long, default_value_t = 300)]
+    pub test_orientations: usize,
+    /// Project root (results/ladder-*.json, libraries).
+    #[arg(long, default_value = ".")]
+    pub root: PathBuf,
+}
+
+fn list<T: std::str::FromStr>(s: &str, what: &str) -> anyhow::Result<Vec<T>> {
+    s.split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<T>()
+                .map_err(|_| anyhow::anyhow!("--{what}: cannot parse {x:?}"))
+        })
+        .collect()
+}
+
+/// Runs `tribo accuracy`.
+pub fn run(args: AccuracyArgs) -> anyhow::Result<()> {
+    let rtols: Vec<f64> = list(&args.rtols, "rtols")?;
+    let resolutions: Vec<f64> = list(&args.resolutions, "resolutions")?;
+    let extra: Vec<usize> = list(&args.extra, "extra")?;
+    let mut scene = match &args.scene {
+        Some(p) => Scene::load(p)?,
+        None => Scene::paper_test(2).context("built-in paper test 2")?,
+    };
+    scene.operating.travel_m = args.travel;
+    if scene.operating.settle_travel_m >= args.travel {
+        scene.operating.settle_travel_m = 0.0;
+    }
+    scene.validate("accuracy scene")?;
+    let opts = RunOptions {
+        root: args.root.clone(),
+        ..RunOptions::default()
+    };
+    let mut notes = Vec::new();
+
+    // FE level: only what the FE ladder files say.
+    let mut rows = fe_ladder_rows(&args.root.join("results"));
+
+    // Support orientations (analytic contact model).
+    let (particle, _) = resolve::particle(&scene)?;
+    let lib = match resolve_library(&scene, &particle, &opts) {
+        Ok(l) => l,
+        Err(e) => {
+            notes.push(format!(
+                "The scene's curve library is not available ({e}); the rtol and topography knobs use the ANALYTIC library instead."
+            ));
+            resolve::analytic_library(&scene, &particle)?
+        }
+    };
+    let per_job = (!lib.analytic && lib.library.provenance.wall_time_s > 0.0).then(|| {
+        (
+            lib.library.provenance.wall_time_s / (2 * lib.library.orientations.len()) as f64,
+            format!("per-job time of {}", lib.label),
+        )
+    });
+    println!("support orientations: {} settings …", extra.len());
+    rows.extend(orientation_rows(
+        &particle,
+        &scene.materials,
+        &scene.effects,
+        &extra,
+        args.test_orientations,
+        7,
+        per_job,
+    )?);
+
+    // Integrator tolerance.
+    let table = CurveTable::new(&lib.library, &lib.label)?;
+    let describe = format!(
+        "scene {} (n_p = {}, v_T = {} m/s, F_g = {} N, travel {} m, seed {}), library {}",
+        scene.name,
+        scene.operating.n_particles,
+        scene.operating.v_t_m_per_s,
+        scene.operating.f_g_n,
+        scene.operating.travel_m,
+        scene.seed,
+        lib.label
+    );
+    let mut runs = Vec::new();
+    for &rtol in &rtols {
+        let mut s = scene.clone();
+        s.integrator.rtol = rtol;
+        s.effects.remove(Effect::Topography);
+        s.effects.remove(Effect::ParticleHistories);
+        let cfg = s.sim_config();
+        let r = tribo::dynamics::simulate(&cfg, &table)
+            .with_context(|| format!("dynamics at rtol {rtol:e}"))?;
+        let st = RunStats::of(&r);
+        println!(
+            "rtol {rtol:.0e}: mean F_N {:.4} N, std {:.4} N, mean h0 {:.6} mm, {} steps, {:.2} s",
+            st.fn_mean_n,
+            st.fn_std_n,
+            st.h0_mean_m * 1e3,
+            st.steps,
+            st.wall_time_s
+        );
+        runs.push((rtol, st));
+    }
+    rows.extend(rtol_rows(&runs, &describe));
+
+    // Topography resolution on the tracks of one run.
+    let mut s = scene.clone();
+    s.effects.insert(Effect::Topography);
+    let cfg = s.sim_config();
+    let r = tribo::dynamics::simulate(&cfg, &table).context("dynamics for the topography knob")?;
+    let tracks = tribo::dynamics::output::tracks(&r);
+    let mut topo = Vec::new();
+    for &res in &resolutions {
+        let mut t = s.clone();
+        t.topography.resolution_m = res;
+        let tc = t.topography_config();
+        let t0 = Instant::now();
+        let map = tribo::topography::stamp_tracks(&tc, &particle.vertices_body_m, &tracks)
+            .with_context(|| format!("topography at {res:e} m"))?;
+        let wall = t0.elapsed().as_secs_f64();
+        println!(
+            "topography {:.1} µm: processed {:.4} %, max depth {:.3} µm, {:.2} s",
+            res * 1e6,
+            map.processed_fraction() * 100.0,
+            map.max_depth_m() * 1e6,
+            wall
+        );
+        topo.push(TopoStats {
+            resolution_m: map.dx_m.min(map.dy_m),
+            processed_fraction: map.processed_fraction(),
+            max_depth_m: map.max_depth_m(),
+            wall_time_s: wall,
+            n_points: map.nx * map.ny,
+        });
+    }
+    rows.extend(topography_rows(&topo, &describe));
+
+    let preamble = format!(
+        "Generated by `{}`. Errors are relative to the finest setting of each knob (the orientation knob: to a direct evaluation of the same contact model at orientations that are not support points). Wall times are on this machine.\n\n{}",
+        std::env::args().collect::<Vec<_>>().join(" "),
+        notes.join("\n\n")
+    );
+    let table_md = write_accuracy(&args.out, &rows, &preamble)?;
+    println!("\n{table_md}");
+    println!("wrote {}/accuracy.md, accuracy.json, accuracy.png", args.out.display());
+    Ok(())
+}

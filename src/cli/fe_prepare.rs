@@ -1,0 +1,106 @@
+//! `tribo fe-prepare`: write the FE indentation jobs of a particle
+//! (height fields, gmsh geometries, solver decks) and their manifest.
+
+use anyhow::{bail, Context};
+use clap::Args;
+use std::path::PathBuf;
+use tribo::fe::levels::AccuracyLevel;
+use tribo::fe::prepare::{backend_by_name, prepare, PrepareOptions};
+use tribo::particle::Particle;
+
+/// Prepare FE jobs: every support orientation × {copper, steel}.
+#[derive(Args, Debug)]
+pub struct FePrepareArgs {
+    /// Particle mesh (STL or OBJ, body frame); coordinates in `--units`.
+    #[arg(required_unless_present = "builtin", conflicts_with = "builtin")]
+    pub file: Option<PathBuf>,
+    /// Use a built-in particle instead of a file (only `example`).
+    #[arg(long, value_name = "NAME")]
+    pub builtin: Option<String>,
+    /// Length unit of the mesh file: m, mm or um.
+    #[arg(long, default_value = "m")]
+    pub units: String,
+    /// Accuracy level: draft, standard or fine.
+    #[arg(long, default_value = "draft")]
+    pub accuracy: AccuracyLevel,
+    /// Solver backend: freefem or dolfinx.
+    #[arg(long, default_value = "freefem")]
+    pub solver: String,
+    /// Extra well-spread orientation pairs beyond the critical points of h_p.
+    #[arg(long, default_value_t = 0)]
+    pub extra: usize,
+    /// Project root: jobs go to OUT/solver_decks/<particle>/<accuracy>-<solver>/.
+    #[arg(long, default_value = ".")]
+    pub out: PathBuf,
+}
+
+/// Runs `tribo fe-prepare`.
+pub fn run(args: FePrepareArgs) -> anyhow::Result<()> {
+    let particle = match (&args.file, args.builtin.as_deref()) {
+        (_, Some("example")) => Particle::builtin_example(),
+        (_, Some(other)) => bail!("unknown built-in particle {other:?}; the only one is `example`"),
+        (Some(path), None) => {
+            let scale = match args.units.as_str() {
+                "m" => 1.0,
+                "mm" => 1e-3,
+                "um" | "µm" => 1e-6,
+                u => bail!("unknown length unit {u:?}: use m, mm or um"),
+            };
+            let (p, warnings) = Particle::load_scaled(path, scale)
+                .with_context(|| format!("cannot load particle {}", path.display()))?;
+            for w in warnings {
+                eprintln!("warning: {w}");
+            }
+            p
+        }
+        (None, None) => bail!("give a particle FILE or --builtin example"),
+    };
+    let backend = backend_by_name(&args.solver)?;
+    let mut opts = PrepareOptions::new(args.accuracy);
+    opts.extra_pairs = args.extra;
+    opts.out_dir = args.out.clone();
+    let s = prepare(&particle, backend.as_ref(), &opts)?;
+    let m = &s.manifest;
+    let count = |k: &str| m.orientations.iter().filter(|o| o.kind == k).count();
+    println!(
+        "particle {} (hash {}…): h_p from {:.3} to {:.3} mm",
+        m.particle_name,
+        &m.particle_hash[..12],
+        m.h_min_m * 1e3,
+        m.h_max_m * 1e3
+    );
+    println!(
+        "support orientations: {} ({} max, {} min, {} saddle, {} extra; #max − #saddle + #min = {})",
+        m.orientations.len(),
+        count("max"),
+        count("min"),
+        count("saddle"),
+        count("extra"),
+        m.morse
+    );
+    println!(
+        "jobs: {} ({} × copper/steel), accuracy {}, solver {} ({})",
+        m.jobs.len(),
+        m.orientations.len(),
+        m.accuracy,
+        m.solver,
+        m.solver_version
+    );
+    if s.cached_jobs > 0 {
+        println!(
+            "{} of {} jobs already have a cached result",
+            s.cached_jobs,
+            m.jobs.len()
+        );
+    }
+    for w in &s.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!("manifest: {}", s.manifest_path.display());
+    println!("prepared in {:.2} s", s.wall_s);
+    println!(
+        "next: tribo fe-run --manifest {} --jobs 2",
+        s.manifest_path.display()
+    );
+    Ok(())
+}

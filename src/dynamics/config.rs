@@ -1,0 +1,253 @@
+//! Parameters of a dynamics run ([`SimConfig`]) and the switchable model
+//! effects ([`Effects`]). Every field has the SPEC §2 default; a scene file
+//! embeds a `SimConfig` (serde, unknown fields rejected).
+
+use super::DynamicsError;
+use serde::{Deserialize, Serialize};
+
+/// Which model effects run (SPEC §4: "simulate only the effects a scene
+/// calls for"). Every flag defaults to on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Effects {
+    /// Eq. 2 load/unload weighting `q`; off: q = 1 (the full loading force).
+    pub load_unload_weighting: bool,
+    /// Rolling of loaded particles (λ = 0.5, ω_x, ω_y from the gap); off:
+    /// every particle slides with the disc (λ = 0) and its orientation
+    /// vector r stays frozen (it still turns with the disc about z).
+    pub rolling: bool,
+    /// 30° chamfers at inlet and outlet; off: the gap is z2 everywhere under
+    /// the footprint (and the inlet restraint compares with z2).
+    pub chamfers: bool,
+    /// Inlet restraint (SPEC §2.3); off: particles always enter.
+    pub inlet_restraint: bool,
+    /// At re-entry (θ > θ_max) draw a new radius, orientation and alignment;
+    /// off: the particle is only rotated back by Δθ, keeping radius and rotation.
+    pub reentry_redraw: bool,
+    /// Redraw the orientation of particles that do not fit under the initial
+    /// gap (counted); off: keep the literal start.
+    pub initial_overlap_redraw: bool,
+    /// Record per-particle histories (positions, rotations, λ, forces, Δz2);
+    /// off: only the time series and the summary.
+    pub particle_histories: bool,
+}
+
+impl Default for Effects {
+    fn default() -> Self {
+        Effects {
+            load_unload_weighting: true,
+            rolling: true,
+            chamfers: true,
+            inlet_restraint: true,
+            reentry_redraw: true,
+            initial_overlap_redraw: true,
+            particle_histories: true,
+        }
+    }
+}
+
+/// All parameters of one dynamics run, SI, with the SPEC §2 defaults
+/// (the paper's test 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Number of particles n_p.
+    pub n_particles: usize,
+    /// Tangential disc velocity under the specimen centre v_T, m/s.
+    pub v_t_m_per_s: f64,
+    /// Dead-weight load F_g, N (also sets the mass m2 = F_g/g).
+    pub f_g_n: f64,
+    /// Disc travel under the specimen centre s, m; simulated time s / v_T.
+    pub travel_m: f64,
+    /// Random seed (ChaCha8, one stream per particle).
+    pub seed: u64,
+    /// Relative tolerance of the integrator; the absolute tolerances are
+    /// `rtol` times the scales 1 mm (z2), 0.3 m/s (ż2), m2·0.3 m/s (∫F_N dt)
+    /// and 1 rad (rolling angles).
+    pub rtol: f64,
+    /// Initial gap height h0(0) = z2(0), m.
+    pub h0_initial_m: f64,
+    /// Initial specimen velocity ż2(0), m/s.
+    pub h0dot_initial_m_per_s: f64,
+    /// Gravitational acceleration g, m/s².
+    pub gravity_m_per_s2: f64,
+    /// Disc axis (x_c, y_c), m.
+    pub disc_centre_m: [f64; 2],
+    /// Distance from the disc axis to the specimen centre that defines ω_L = v_T / this, m.
+    pub disc_reference_radius_m: f64,
+    /// Specimen size along the sliding direction y, m.
+    pub specimen_length_y_m: f64,
+    /// Specimen size across the sliding direction x, m.
+    pub specimen_width_x_m: f64,
+    /// Chamfer width in y (inlet and outlet), m.
+    pub chamfer_width_m: f64,
+    /// Chamfer angle, degrees.
+    pub chamfer_angle_deg: f64,
+    /// Particle sector inner radius about the disc axis, m.
+    pub sector_r_min_m: f64,
+    /// Particle sector outer radius, m.
+    pub sector_r_max_m: f64,
+    /// Particle sector start angle (θ from +x about the disc axis), rad.
+    pub sector_theta_min_rad: f64,
+    /// Particle sector end angle, rad (re-entry beyond it).
+    pub sector_theta_max_rad: f64,
+    /// Spacing of the uniformly spaced output times, s.
+    pub output_dt_s: f64,
+    /// Per-particle histories are recorded at every `history_stride`-th output time.
+    pub history_stride: usize,
+    /// Travel excluded from the statistics at the start (settling), m.
+    pub settle_travel_m: f64,
+    /// Largest integrator step, s; `None`: the time the disc needs to move 0.1 mm at r_max.
+    pub max_step_s: Option<f64>,
+    /// The switchable effects.
+    pub effects: Effects,
+}
+
+/// A prescribed initial particle state (for [`super::sim::simulate_with`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialParticle {
+    /// Distance from the disc axis, m.
+    pub rho_m: f64,
+    /// Angle about the disc axis (from +x), rad.
+    pub theta_rad: f64,
+    /// Rotation body → world, row-major.
+    pub rot_body_to_world: [[f64; 3]; 3],
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            n_particles: 30,
+            v_t_m_per_s: 0.12,
+            f_g_n: 300.0,
+            travel_m: 0.5,
+            seed: 1,
+            rtol: 1e-6,
+            h0_initial_m: 3.9e-3,
+            h0dot_initial_m_per_s: 0.0,
+            gravity_m_per_s2: 9.81,
+            disc_centre_m: [-0.1, 0.0],
+            disc_reference_radius_m: 0.1,
+            specimen_length_y_m: 0.020,
+            specimen_width_x_m: 0.030,
+            chamfer_width_m: 1.2e-3,
+            chamfer_angle_deg: 30.0,
+            sector_r_min_m: 0.085,
+            sector_r_max_m: 0.1154,
+            sector_theta_min_rad: -0.177,
+            sector_theta_max_rad: 0.118,
+            output_dt_s: 2e-4,
+            history_stride: 5,
+            settle_travel_m: 0.0,
+            max_step_s: None,
+            effects: Effects::default(),
+        }
+    }
+}
+
+impl SimConfig {
+    /// Simulated time T = travel / v_T, s.
+    pub fn duration_s(&self) -> f64 {
+        self.travel_m / self.v_t_m_per_s
+    }
+
+    /// Disc angular velocity ω_L = v_T / reference radius, rad/s.
+    pub fn omega_l_rad_per_s(&self) -> f64 {
+        self.v_t_m_per_s / self.disc_reference_radius_m
+    }
+
+    /// Specimen mass m2 = F_g / g, kg.
+    pub fn mass_m2_kg(&self) -> f64 {
+        self.f_g_n / self.gravity_m_per_s2
+    }
+
+    /// Checks every parameter; the error names the field and the value.
+    pub fn validate(&self) -> Result<(), DynamicsError> {
+        let bad = |field: &str, value: String, reason: &str| DynamicsError::InvalidConfig {
+            field: field.into(),
+            value,
+            reason: reason.into(),
+        };
+        let pos = |field: &str, v: f64| -> Result<(), DynamicsError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(field, v.to_string(), "must be finite and > 0"))
+            }
+        };
+        if self.n_particles == 0 {
+            return Err(bad("n_particles", "0".into(), "at least one particle is needed"));
+        }
+        pos("v_t_m_per_s", self.v_t_m_per_s)?;
+        pos("f_g_n", self.f_g_n)?;
+        pos("travel_m", self.travel_m)?;
+        pos("h0_initial_m", self.h0_initial_m)?;
+        pos("gravity_m_per_s2", self.gravity_m_per_s2)?;
+        pos("disc_reference_radius_m", self.disc_reference_radius_m)?;
+        pos("specimen_length_y_m", self.specimen_length_y_m)?;
+        pos("specimen_width_x_m", self.specimen_width_x_m)?;
+        pos("output_dt_s", self.output_dt_s)?;
+        pos("sector_r_min_m", self.sector_r_min_m)?;
+        if !(self.rtol.is_finite() && self.rtol > 1e-13 && self.rtol < 0.1) {
+            return Err(bad("rtol", self.rtol.to_string(), "must lie in (1e-13, 0.1)"));
+        }
+        if !self.h0dot_initial_m_per_s.is_finite() {
+            return Err(bad("h0dot_initial_m_per_s", self.h0dot_initial_m_per_s.to_string(), "must be finite"));
+        }
+        if !(self.chamfer_width_m >= 0.0 && 2.0 * self.chamfer_width_m < self.specimen_length_y_m) {
+            return Err(bad(
+                "chamfer_width_m",
+                self.chamfer_width_m.to_string(),
+                "must be ≥ 0 and less than half the specimen length",
+            ));
+        }
+        if !(self.chamfer_angle_deg >= 0.0 && self.chamfer_angle_deg < 89.0) {
+            return Err(bad("chamfer_angle_deg", self.chamfer_angle_deg.to_string(), "must lie in [0, 89)"));
+        }
+        if !(self.sector_r_max_m > self.sector_r_min_m) {
+            return Err(bad("sector_r_max_m", self.sector_r_max_m.to_string(), "must exceed sector_r_min_m"));
+        }
+        let half = std::f64::consts::FRAC_PI_2;
+        if !(self.sector_theta_min_rad > -half
+            && self.sector_theta_max_rad < half
+            && self.sector_theta_max_rad > self.sector_theta_min_rad)
+        {
+            return Err(bad(
+                "sector_theta_max_rad",
+                format!("[{}, {}]", self.sector_theta_min_rad, self.sector_theta_max_rad),
+                "the sector must satisfy -π/2 < θ_min < θ_max < π/2",
+            ));
+        }
+        if self.history_stride == 0 {
+            return Err(bad("history_stride", "0".into(), "must be ≥ 1"));
+        }
+        if !(self.settle_travel_m >= 0.0 && self.settle_travel_m < self.travel_m) {
+            return Err(bad("settle_travel_m", self.settle_travel_m.to_string(), "must lie in [0, travel_m)"));
+        }
+        if let Some(h) = self.max_step_s {
+            pos("max_step_s", h)?;
+        }
+        let n_out = self.duration_s() / self.output_dt_s;
+        if n_out > 2e7 {
+            return Err(bad("output_dt_s", self.output_dt_s.to_string(), "gives more than 2e7 output times; increase it"));
+        }
+        Ok(())
+    }
+}
+
+impl InitialParticle {
+    /// Checks the values; `i` is the index in the list (for the message).
+    pub fn validate(&self, i: usize) -> Result<(), DynamicsError> {
+        let m = nalgebra::Matrix3::from_fn(|r, c| self.rot_body_to_world[r][c]);
+        let orth = (m * m.transpose() - nalgebra::Matrix3::identity()).norm();
+        if !(self.rho_m > 0.0) || !self.theta_rad.is_finite() || !(orth < 1e-9) || !(m.determinant() > 0.0) {
+            return Err(DynamicsError::InvalidConfig {
+                field: format!("initial_particles[{i}]"),
+                value: format!("{self:?}"),
+                reason: "needs rho_m > 0, finite theta_rad and a proper rotation matrix".into(),
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,529 @@
+//! FEniCSx dolfinx 0.5.2 backend (SPEC §1.2, §4): the second, independent
+//! solver of the indentation problem, with the same physics, inputs and
+//! outputs as the FreeFEM backend (contract: `templates/README.md`), so
+//! that the pipeline treats both alike and each validates the other.
+//!
+//! What differs from FreeFEM is only the route to the mesh and the deck:
+//! gmsh meshes the shared `templates/gmsh/block.geo` (rendered exactly as
+//! the FreeFEM backend renders it), and because dolfinx 0.5.2 reads XDMF
+//! and this machine has no gmsh Python module, [`Backend::write_job`] runs
+//! gmsh itself and converts `block.msh` → `block.xdmf` in-process with
+//! meshio through pyo3 ([`crate::fe::meshio`]). It returns one command:
+//! `/usr/bin/python3 indent.py`, rendered from `templates/dolfinx/indent.py`
+//! (P2 displacement, J2 radial return at quadrature points with the
+//! consistent tangent, penalty contact assembled on the top facets, Newton
+//! with line search, MUMPS Cholesky).
+//!
+//! Job folder after [`Backend::write_job`]:
+//! ```text
+//! block.geo        gmsh geometry (mm), as the FreeFEM backend writes it
+//! block.msh        gmsh mesh (format 2.2)
+//! block.xdmf/.h5   tetrahedra only, for XDMFFile.read_mesh(name="Grid")
+//! heightfield.txt  indenter height field (mm), format in templates/README.md
+//! indent.py        dolfinx deck (mm–N–MPa)
+//! ```
+//! and after the command ran: `steps.csv`, `status.json`.
+//!
+//! Running with MPI (`mpirun -n 2`) works (the deck is written for it and
+//! gives the same numbers) but was slower on this 2-core machine, so the
+//! backend runs one serial process per job; parallelism is several jobs.
+
+use super::freefem::{heightfield_text_mm, FreeFem};
+use super::{
+    parse_steps_csv, validate_job, Backend, BackendError, JobInput, JobOutput, JobStatus,
+    StopReason, STATUS_FILE, STEPS_FILE,
+};
+use crate::fe::job::Material;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The deck template (tera), `templates/dolfinx/indent.py`.
+pub const DECK_TEMPLATE: &str = include_str!("../../../templates/dolfinx/indent.py");
+/// Template name of the deck (key in [`Backend::templates`]).
+pub const DECK_TEMPLATE_NAME: &str = "dolfinx/indent.py";
+/// Rendered deck file name in the job folder.
+pub const DECK_FILE: &str = "indent.py";
+/// Rendered geometry file name in the job folder.
+pub const GEO_FILE: &str = "block.geo";
+/// Mesh written by gmsh.
+pub const MSH_FILE: &str = "block.msh";
+/// Mesh converted for dolfinx (its HDF5 companion is [`XDMF_H5_FILE`]).
+pub const XDMF_FILE: &str = "block.xdmf";
+/// HDF5 data of [`XDMF_FILE`].
+pub const XDMF_H5_FILE: &str = "block.h5";
+/// Height field file read by the deck (same format as FreeFEM's).
+pub const HEIGHTFIELD_FILE: &str = "heightfield.txt";
+
+/// Debian packages that provide what this backend runs.
+pub const INSTALL_HINT: &str = "apt-get install -y --no-install-recommends gmsh python3-dolfinx python3-meshio python3-h5py python3-dev libopenblas0-pthread";
+
+/// The dolfinx backend and where its programs live.
+#[derive(Debug, Clone)]
+pub struct Dolfinx {
+    /// The Python that has dolfinx (Debian's `/usr/bin/python3`; the pyenv
+    /// Python first on PATH has no dolfinx).
+    pub python_program: String,
+    /// The gmsh executable.
+    pub gmsh_program: String,
+    /// Folder of the OpenBLAS build put first on `LD_LIBRARY_PATH` (the
+    /// reference BLAS makes MUMPS 2–5× slower); `None` leaves the default.
+    pub openblas_dir: Option<PathBuf>,
+}
+
+impl Default for Dolfinx {
+    fn default() -> Self {
+        let ob = PathBuf::from("/usr/lib/x86_64-linux-gnu/openblas-pthread");
+        Dolfinx {
+            python_program: "/usr/bin/python3".into(),
+            gmsh_program: "gmsh".into(),
+            openblas_dir: ob.is_dir().then_some(ob),
+        }
+    }
+}
+
+/// The status file written by the deck (see templates/README.md).
+#[derive(Debug, Deserialize)]
+struct DeckStatus {
+    status: String,
+    reason: String,
+    dofs: usize,
+    wall_s: f64,
+    cpu_s: f64,
+    #[serde(flatten)]
+    rest: BTreeMap<String, serde_json::Value>,
+}
+
+/// Formats a number as a Python literal that round-trips exactly
+/// (shortest exponent form, e.g. `1.1e5`), as the FreeFEM backend does.
+fn num(v: f64) -> String {
+    format!("{v:e}")
+}
+
+/// Deck law code and parameters (MPa): `(law, sigma0_or_A, B, n)`;
+/// law 0 elastic, 1 perfectly plastic, 2 Johnson–Cook (same codes as the
+/// FreeFEM deck).
+fn law_params_mpa(m: &Material) -> (u8, f64, f64, f64) {
+    match *m {
+        Material::Elastic { .. } => (0, 0.0, 0.0, 1.0),
+        Material::PerfectPlastic { sigma0_pa, .. } => (1, sigma0_pa * 1e-6, 0.0, 1.0),
+        Material::JohnsonCook { a_pa, b_pa, n, .. } => (2, a_pa * 1e-6, b_pa * 1e-6, n),
+    }
+}
+
+/// Half-width C (mm) of the contact square on the top face and whether
+/// the top is split (`|x|, |y| ≤ C` is block.geo's physical surface 2).
+/// Must equal what `FreeFem::render_geo` writes into `block.geo`: the
+/// square covers the height field, clipped to the block (checked by a
+/// test against the rendered geometry).
+pub fn contact_square_mm(job: &JobInput) -> (f64, bool) {
+    let hf = &job.height_field;
+    let x1 = hf.x0_m + (hf.nx - 1) as f64 * hf.dx_m;
+    let y1 = hf.y0_m + (hf.ny - 1) as f64 * hf.dy_m;
+    let c = hf.x0_m.abs().max(x1.abs()).max(hf.y0_m.abs()).max(y1.abs());
+    let c_mm = c.min(job.mesh.half_width_m) * 1e3;
+    (c_mm, c_mm < 0.98 * job.mesh.half_width_m * 1e3)
+}
+
+/// Renders a tera template from `ctx`, with tera's causes in the message.
+fn render(name: &str, template: &str, ctx: &serde_json::Value) -> Result<String, BackendError> {
+    let context = tera::Context::from_serialize(ctx).map_err(|e| BackendError::Template {
+        name: name.into(),
+        message: e.to_string(),
+    })?;
+    tera::Tera::one_off(template, &context, false).map_err(|e| {
+        let mut message = e.to_string();
+        let mut src = std::error::Error::source(&e);
+        while let Some(s) = src {
+            message.push_str(&format!(": {s}"));
+            src = s.source();
+        }
+        BackendError::Template {
+            name: name.into(),
+            message,
+        }
+    })
+}
+
+impl Dolfinx {
+    /// Renders the deck of `job` (text of `indent.py`).
+    pub fn render_deck(&self, job: &JobInput) -> Result<String, BackendError> {
+        let (law, s0, b, n) = law_params_mpa(&job.material);
+        let (c_mm, split_top) = contact_square_mm(job);
+        let c = &job.control;
+        // the label goes into a Python string literal: keep it printable and quote-free
+        let label: String = job
+            .label
+            .chars()
+            .map(|ch| {
+                if ch == '"' || ch == '\\' || ch.is_control() {
+                    '_'
+                } else {
+                    ch
+                }
+            })
+            .collect();
+        let ctx = serde_json::json!({
+            "label": label,
+            "e_mpa": num(job.material.e_pa() * 1e-6),
+            "nu": num(job.material.nu()),
+            "law": law,
+            "sigma0_mpa": num(s0),
+            "jc_b_mpa": num(b),
+            "jc_n": num(n),
+            "h_fine_mm": num(job.mesh.h_fine_m * 1e3),
+            "penalty_factor": num(c.penalty_factor),
+            "force_target_n": num(c.force_target_n),
+            "depth_max_mm": num(c.depth_max_m * 1e3),
+            "n_steps": c.n_steps,
+            "newton_rtol": num(c.newton_rtol),
+            "max_newton_its": c.max_newton_its,
+            "max_cutbacks": c.max_cutbacks,
+            "split_top": split_top,
+            "contact_half_width_mm": num(c_mm),
+        });
+        render(DECK_TEMPLATE_NAME, DECK_TEMPLATE, &ctx)
+    }
+
+    /// Renders the block geometry of `job` exactly as the FreeFEM backend
+    /// does (the same mesh for both backends).
+    pub fn render_geo(&self, job: &JobInput) -> Result<String, BackendError> {
+        FreeFem {
+            gmsh_program: self.gmsh_program.clone(),
+            ..FreeFem::default()
+        }
+        .render_geo(job)
+    }
+
+    fn write(dir: &Path, name: &str, text: &str) -> Result<(), BackendError> {
+        let p = dir.join(name);
+        crate::util::atomic_write(&p, text.as_bytes())
+            .map_err(|e| BackendError::io("cannot write", &p, e))
+    }
+
+    fn solver_env(&self, cmd: &mut Command) {
+        cmd.env("OPENBLAS_NUM_THREADS", "1");
+        cmd.env("OMP_NUM_THREADS", "1");
+        if let Some(dir) = &self.openblas_dir {
+            let mut lp = dir.as_os_str().to_owned();
+            if let Some(old) = std::env::var_os("LD_LIBRARY_PATH") {
+                if !old.is_empty() {
+                    lp.push(":");
+                    lp.push(old);
+                }
+            }
+            cmd.env("LD_LIBRARY_PATH", lp);
+        }
+    }
+
+    fn run_probe(&self, mut cmd: Command) -> Result<std::process::Output, BackendError> {
+        let program = cmd.get_program().to_string_lossy().into_owned();
+        cmd.output().map_err(|e| BackendError::MissingProgram {
+            program,
+            install: INSTALL_HINT.into(),
+            source: e,
+        })
+    }
+
+    /// Runs gmsh on `block.geo` in `dir` (a failure names the log tail).
+    fn mesh_block(&self, dir: &Path) -> Result<(), BackendError> {
+        let mut cmd = Command::new(&self.gmsh_program);
+        cmd.args(["-3", "-format", "msh22", GEO_FILE, "-o", MSH_FILE])
+            .current_dir(dir);
+        let line = format!("{cmd:?}");
+        let out = self.run_probe(cmd)?;
+        let log = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let log_path = dir.join("gmsh.log");
+        std::fs::write(&log_path, &log)
+            .map_err(|e| BackendError::io("cannot write", &log_path, e))?;
+        if !out.status.success() || !dir.join(MSH_FILE).exists() {
+            let tail: Vec<&str> = log.lines().rev().take(10).collect();
+            let tail: Vec<&str> = tail.into_iter().rev().collect();
+            return Err(BackendError::ProgramFailed {
+                program: line,
+                reason: format!(
+                    "{} (log {}):\n{}",
+                    out.status,
+                    log_path.display(),
+                    tail.join("\n")
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// Converts `block.msh` → `block.xdmf` and checks the mesh against the
+    /// block the job asked for (bounding box and volume in mm).
+    #[cfg(feature = "meshio")]
+    fn convert_mesh(&self, job: &JobInput, dir: &Path) -> Result<(), BackendError> {
+        let msh = dir.join(MSH_FILE);
+        let info = crate::fe::meshio::msh_to_xdmf(&msh, &dir.join(XDMF_FILE)).map_err(|e| {
+            BackendError::ProgramFailed {
+                program: format!("meshio (pyo3) {} -> {XDMF_FILE}", msh.display()),
+                reason: e.to_string(),
+            }
+        })?;
+        let l = job.mesh.half_width_m * 1e3;
+        let t = job.mesh.depth_m * 1e3;
+        let want_min = [-l, -l, -t];
+        let want_max = [l, l, 0.0];
+        let tol = 1e-6 * l.max(t);
+        let box_ok = (0..3).all(|k| {
+            (info.bbox_min[k] - want_min[k]).abs() <= tol
+                && (info.bbox_max[k] - want_max[k]).abs() <= tol
+        });
+        let vol = 4.0 * l * l * t;
+        if !box_ok || (info.volume - vol).abs() > 1e-6 * vol || info.min_tet_volume <= 0.0 {
+            return Err(BackendError::ProgramFailed {
+                program: format!("gmsh {GEO_FILE}"),
+                reason: format!(
+                    "{} is not the block [-{l}, {l}]² × [-{t}, 0] mm: bbox {:?}–{:?}, volume {} mm³ (want {vol}), smallest tet {} mm³",
+                    msh.display(),
+                    info.bbox_min,
+                    info.bbox_max,
+                    info.volume,
+                    info.min_tet_volume
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    #[cfg(not(feature = "meshio"))]
+    fn convert_mesh(&self, _job: &JobInput, dir: &Path) -> Result<(), BackendError> {
+        Err(BackendError::ProgramFailed {
+            program: format!("meshio {}", dir.join(MSH_FILE).display()),
+            reason: "tribo was built without the `meshio` cargo feature, which the dolfinx backend needs; rebuild with default features".into(),
+        })
+    }
+}
+
+impl Backend for Dolfinx {
+    fn name(&self) -> &'static str {
+        "dolfinx"
+    }
+
+    fn version(&self) -> Result<String, BackendError> {
+        let mut py = Command::new(&self.python_program);
+        py.args([
+            "-c",
+            "import dolfinx, meshio; print(dolfinx.__version__, meshio.__version__)",
+        ]);
+        self.solver_env(&mut py);
+        let line = format!("{py:?}");
+        let out = self.run_probe(py)?;
+        let text = String::from_utf8_lossy(&out.stdout);
+        let mut it = text.split_whitespace();
+        let (dv, mv) = match (out.status.success(), it.next(), it.next()) {
+            (true, Some(d), Some(m)) => (d.to_owned(), m.to_owned()),
+            _ => {
+                return Err(BackendError::ProgramFailed {
+                    program: line,
+                    reason: format!(
+                        "{}: {}; install with: {INSTALL_HINT}",
+                        out.status,
+                        String::from_utf8_lossy(&out.stderr).trim()
+                    ),
+                })
+            }
+        };
+        let mut g = Command::new(&self.gmsh_program);
+        g.arg("--version");
+        let gout = self.run_probe(g)?;
+        let gtext = format!(
+            "{}{}",
+            String::from_utf8_lossy(&gout.stdout),
+            String::from_utf8_lossy(&gout.stderr)
+        );
+        let gv = gtext.lines().next().unwrap_or("").trim().to_owned();
+        if !gout.status.success() || gv.is_empty() {
+            return Err(BackendError::ProgramFailed {
+                program: format!("{} --version", self.gmsh_program),
+                reason: format!("{}: {gtext}", gout.status),
+            });
+        }
+        Ok(format!("dolfinx {dv}, meshio {mv}, gmsh {gv}"))
+    }
+
+    fn templates(&self) -> BTreeMap<String, String> {
+        let mut t = FreeFem::default().templates();
+        t.retain(|k, _| k.starts_with("gmsh/"));
+        t.insert(DECK_TEMPLATE_NAME.to_string(), DECK_TEMPLATE.to_string());
+        t
+    }
+
+    /// Writes the geometry, height field and deck, then meshes the block
+    /// with gmsh and converts the mesh with meshio (both here, in this
+    /// order: the conversion needs the mesh). Returns the solver command.
+    fn write_job(&self, job: &JobInput, dir: &Path) -> Result<Vec<Command>, BackendError> {
+        validate_job(job)?;
+        std::fs::create_dir_all(dir).map_err(|e| BackendError::io("cannot create", dir, e))?;
+        // stale outputs of an earlier run must not be mistaken for new ones
+        for f in [STATUS_FILE, STEPS_FILE, MSH_FILE, XDMF_FILE, XDMF_H5_FILE] {
+            let p = dir.join(f);
+            if p.exists() {
+                std::fs::remove_file(&p).map_err(|e| BackendError::io("cannot remove", &p, e))?;
+            }
+        }
+        Self::write(dir, GEO_FILE, &self.render_geo(job)?)?;
+        Self::write(
+            dir,
+            HEIGHTFIELD_FILE,
+            &heightfield_text_mm(&job.height_field),
+        )?;
+        Self::write(dir, DECK_FILE, &self.render_deck(job)?)?;
+        self.mesh_block(dir)?;
+        self.convert_mesh(job, dir)?;
+
+        let mut solve = Command::new(&self.python_program);
+        solve.arg(DECK_FILE).current_dir(dir);
+        self.solver_env(&mut solve);
+        Ok(vec![solve])
+    }
+
+    fn read_result(&self, dir: &Path) -> Result<JobOutput, BackendError> {
+        let sp = dir.join(STATUS_FILE);
+        let text = std::fs::read_to_string(&sp).map_err(|e| BackendError::BadOutput {
+            path: sp.clone(),
+            reason: format!(
+                "cannot read the status file ({e}): the solver did not finish; see run.log in {}",
+                dir.display()
+            ),
+        })?;
+        let st: DeckStatus = serde_json::from_str(&text).map_err(|e| BackendError::BadOutput {
+            path: sp.clone(),
+            reason: format!("not a valid deck status: {e}"),
+        })?;
+        let status = match (st.status.as_str(), st.reason.as_str()) {
+            ("completed", "force_target") => JobStatus::Completed {
+                reason: StopReason::ForceTarget,
+            },
+            ("completed", "depth_limit") => JobStatus::Completed {
+                reason: StopReason::DepthLimit,
+            },
+            ("failed", r) => JobStatus::Failed { reason: r.into() },
+            (s, r) => {
+                return Err(BackendError::BadOutput {
+                    path: sp,
+                    reason: format!("unknown status {s:?} with reason {r:?}"),
+                })
+            }
+        };
+        let steps = parse_steps_csv(&dir.join(STEPS_FILE))?;
+        Ok(JobOutput {
+            steps,
+            status,
+            dofs: st.dofs,
+            solver_wall_s: st.wall_s,
+            solver_cpu_s: st.cpu_s,
+            timings: serde_json::Value::Object(st.rest.into_iter().collect()),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fe::job::{Control, HeightField, MeshSpec};
+
+    fn job() -> JobInput {
+        JobInput {
+            material: Material::copper(),
+            mesh: MeshSpec {
+                half_width_m: 3e-3,
+                depth_m: 2e-3,
+                h_fine_m: 3e-5,
+                grading: 0.3,
+                h_max_m: 6e-4,
+            },
+            control: Control {
+                force_target_n: 5000.0,
+                depth_max_m: 1e-4,
+                n_steps: 10,
+                penalty_factor: 10.0,
+                newton_rtol: 1e-6,
+                max_newton_its: 25,
+                max_cutbacks: 5,
+            },
+            height_field: HeightField {
+                nx: 3,
+                ny: 2,
+                x0_m: -1e-3,
+                y0_m: -1e-3,
+                dx_m: 1e-3,
+                dy_m: 2e-3,
+                height_m: vec![1e-4, 0.0, 2e-4, 3e-4, HeightField::MISS_M, 5e-4],
+            },
+            label: "unit \"quoted\"".into(),
+        }
+    }
+
+    #[test]
+    fn deck_carries_the_job_values_in_mm_and_mpa() {
+        let deck = Dolfinx::default().render_deck(&job()).unwrap();
+        assert!(deck.contains("E = 1.1e5 "), "E in MPa");
+        assert!(deck.contains("LAW = 1 "));
+        assert!(deck.contains("SIGMA0 = 3.14e2 "));
+        assert!(deck.contains("DEPTH_MAX = 1e-1 "));
+        assert!(deck.contains(&format!("H_FINE = {:e} ", 3e-5 * 1e3)));
+        assert!(deck.contains("SPLIT_TOP = True "));
+        assert!(deck.contains("CONTACT_HALF_WIDTH = 1e0 "));
+        assert!(deck.contains("LABEL = \"unit _quoted_\""));
+        assert!(
+            !deck.contains("{{") && !deck.contains("{%"),
+            "unrendered tag"
+        );
+    }
+
+    #[test]
+    fn contact_square_matches_the_rendered_geometry() {
+        for half_width_m in [3e-3, 1.01e-3, 0.5e-3] {
+            let mut j = job();
+            j.mesh.half_width_m = half_width_m;
+            let (c, split) = contact_square_mm(&j);
+            let geo = Dolfinx::default().render_geo(&j).unwrap();
+            let line = geo
+                .lines()
+                .find(|l| l.trim_start().starts_with("C = "))
+                .expect("C line");
+            let v: f64 = line
+                .trim()
+                .trim_start_matches("C = ")
+                .trim_end_matches(';')
+                .parse()
+                .unwrap();
+            assert!((v - c).abs() <= 1e-12 * c, "{line} vs {c}");
+            assert_eq!(geo.contains("Plane Surface(7)"), split, "split top");
+        }
+    }
+
+    #[test]
+    fn missing_status_file_is_a_clear_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = Dolfinx::default().read_result(dir.path()).unwrap_err();
+        assert!(e.to_string().contains("did not finish"), "{e}");
+    }
+
+    #[test]
+    fn missing_python_names_the_install_command() {
+        let b = Dolfinx {
+            python_program: "/nonexistent/python3".into(),
+            ..Dolfinx::default()
+        };
+        let e = b.version().unwrap_err();
+        assert!(e.to_string().contains("python3-dolfinx"), "{e}");
+    }
+
+    #[test]
+    fn templates_hold_the_deck_and_the_shared_geometry() {
+        let t = Dolfinx::default().templates();
+        assert!(t.contains_key(DECK_TEMPLATE_NAME));
+        assert!(t.contains_key("gmsh/block.geo"));
+        assert_eq!(t.len(), 2);
+    }
+}

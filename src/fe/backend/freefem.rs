@@ -1,0 +1,454 @@
+//! FreeFEM 4.11 backend (SPEC §1.2, §4): gmsh meshes the block from
+//! `templates/gmsh/block.geo`, FreeFEM solves the elastoplastic penalty
+//! contact problem with `templates/freefem/indent.edp`. Both templates are
+//! embedded with `include_str!`, so the binary works outside the repository.
+//!
+//! Job folder after [`Backend::write_job`]:
+//! ```text
+//! block.geo        gmsh geometry (mm)
+//! heightfield.txt  indenter height field (mm), format in templates/README.md
+//! indent.edp       FreeFEM deck (mm–N–MPa)
+//! ```
+//! and after the commands ran: `block.msh`, `steps.csv`, `status.json`.
+
+use super::{
+    parse_steps_csv, validate_job, Backend, BackendError, JobInput, JobOutput, JobStatus,
+    StopReason, STATUS_FILE, STEPS_FILE,
+};
+use crate::fe::job::{HeightField, Material};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The deck template (tera), `templates/freefem/indent.edp`.
+pub const DECK_TEMPLATE: &str = include_str!("../../../templates/freefem/indent.edp");
+/// The block geometry template (tera), `templates/gmsh/block.geo`.
+pub const GEO_TEMPLATE: &str = include_str!("../../../templates/gmsh/block.geo");
+/// Template name of the deck (key in [`Backend::templates`]).
+pub const DECK_TEMPLATE_NAME: &str = "freefem/indent.edp";
+/// Template name of the geometry (key in [`Backend::templates`]).
+pub const GEO_TEMPLATE_NAME: &str = "gmsh/block.geo";
+
+/// Rendered deck file name in the job folder.
+pub const DECK_FILE: &str = "indent.edp";
+/// Rendered geometry file name in the job folder.
+pub const GEO_FILE: &str = "block.geo";
+/// Mesh written by gmsh (format 2.2, read by `gmshload3`).
+pub const MESH_FILE: &str = "block.msh";
+/// Height field file read by the deck.
+pub const HEIGHTFIELD_FILE: &str = "heightfield.txt";
+
+/// Debian packages that provide the programs this backend runs.
+pub const INSTALL_HINT: &str =
+    "apt-get install -y --no-install-recommends gmsh freefem++ libfreefem++ libopenblas0-pthread";
+
+/// The FreeFEM backend and where its programs live.
+#[derive(Debug, Clone)]
+pub struct FreeFem {
+    /// The FreeFEM executable (`FreeFem++`; the MPI build aborts here).
+    pub freefem_program: String,
+    /// The gmsh executable.
+    pub gmsh_program: String,
+    /// `FF_LOADPATH` for the deck's `load` lines (the shipped .pref points
+    /// to a missing folder).
+    pub ff_loadpath: PathBuf,
+    /// Folder of the OpenBLAS build put first on `LD_LIBRARY_PATH` (the
+    /// reference BLAS makes MUMPS 2–5× slower); `None` leaves the default.
+    pub openblas_dir: Option<PathBuf>,
+}
+
+impl Default for FreeFem {
+    fn default() -> Self {
+        let ob = PathBuf::from("/usr/lib/x86_64-linux-gnu/openblas-pthread");
+        FreeFem {
+            freefem_program: "FreeFem++".into(),
+            gmsh_program: "gmsh".into(),
+            ff_loadpath: PathBuf::from("/usr/lib/freefem++"),
+            openblas_dir: ob.is_dir().then_some(ob),
+        }
+    }
+}
+
+/// The status file written by the deck (see templates/README.md).
+#[derive(Debug, Deserialize)]
+struct DeckStatus {
+    status: String,
+    reason: String,
+    dofs: usize,
+    wall_s: f64,
+    cpu_s: f64,
+    #[serde(flatten)]
+    rest: BTreeMap<String, serde_json::Value>,
+}
+
+/// Formats a number so that both FreeFEM and gmsh parse it exactly
+/// (shortest round-trip exponent form, e.g. `1.1e5`).
+fn num(v: f64) -> String {
+    format!("{v:e}")
+}
+
+/// Renders a tera template from `ctx`.
+fn render(name: &str, template: &str, ctx: &serde_json::Value) -> Result<String, BackendError> {
+    let context = tera::Context::from_serialize(ctx).map_err(|e| BackendError::Template {
+        name: name.into(),
+        message: e.to_string(),
+    })?;
+    tera::Tera::one_off(template, &context, false).map_err(|e| {
+        let mut message = e.to_string();
+        let mut src = std::error::Error::source(&e);
+        while let Some(s) = src {
+            message.push_str(&format!(": {s}"));
+            src = s.source();
+        }
+        BackendError::Template {
+            name: name.into(),
+            message,
+        }
+    })
+}
+
+/// The height field as the deck reads it: a line `nx ny x0 y0 dx dy` (mm)
+/// followed by the `nx·ny` heights (mm), one a line, row-major with x
+/// fastest. Misses ([`HeightField::MISS_M`]) become 1000 mm.
+pub fn heightfield_text_mm(hf: &HeightField) -> String {
+    let mut s = String::with_capacity(16 * hf.height_m.len() + 64);
+    s.push_str(&format!(
+        "{} {} {} {} {} {}\n",
+        hf.nx,
+        hf.ny,
+        num(hf.x0_m * 1e3),
+        num(hf.y0_m * 1e3),
+        num(hf.dx_m * 1e3),
+        num(hf.dy_m * 1e3)
+    ));
+    for &h in &hf.height_m {
+        let h_mm = if h >= HeightField::MISS_M {
+            1000.0
+        } else {
+            h * 1e3
+        };
+        s.push_str(&num(h_mm));
+        s.push('\n');
+    }
+    s
+}
+
+/// Deck law code and parameters (MPa): `(law, sigma0_or_A, B, n)`;
+/// law 0 elastic, 1 perfectly plastic, 2 Johnson–Cook.
+fn law_params_mpa(m: &Material) -> (u8, f64, f64, f64) {
+    match *m {
+        Material::Elastic { .. } => (0, 0.0, 0.0, 1.0),
+        Material::PerfectPlastic { sigma0_pa, .. } => (1, sigma0_pa * 1e-6, 0.0, 1.0),
+        Material::JohnsonCook { a_pa, b_pa, n, .. } => (2, a_pa * 1e-6, b_pa * 1e-6, n),
+    }
+}
+
+impl FreeFem {
+    /// Half-width (mm) of the square on the top face where contact is
+    /// evaluated: covers the height field, clipped to the block.
+    fn contact_half_width_mm(job: &JobInput) -> f64 {
+        let hf = &job.height_field;
+        let x1 = hf.x0_m + (hf.nx - 1) as f64 * hf.dx_m;
+        let y1 = hf.y0_m + (hf.ny - 1) as f64 * hf.dy_m;
+        let c = hf.x0_m.abs().max(x1.abs()).max(hf.y0_m.abs()).max(y1.abs());
+        c.min(job.mesh.half_width_m) * 1e3
+    }
+
+    /// Renders the geometry of `job` (text of `block.geo`).
+    pub fn render_geo(&self, job: &JobInput) -> Result<String, BackendError> {
+        let m = &job.mesh;
+        let l_mm = m.half_width_m * 1e3;
+        let c_mm = Self::contact_half_width_mm(job);
+        let h0 = m.h_fine_m * 1e3;
+        let hmax = m.h_max_m * 1e3;
+        // a ramp length for grading 0 (uniform h0) that Threshold accepts
+        let ramp = if m.grading > 0.0 {
+            ((hmax - h0) / m.grading).max(1e-9)
+        } else {
+            1e9
+        };
+        let ctx = serde_json::json!({
+            "label": job.label,
+            "half_width_mm": num(l_mm),
+            "depth_mm": num(m.depth_m * 1e3),
+            "contact_half_width_mm": num(c_mm),
+            "split_top": c_mm < 0.98 * l_mm,
+            "h_fine_mm": num(h0),
+            "grading": num(m.grading),
+            "h_max_mm": num(hmax),
+            "ramp_mm": num(ramp),
+        });
+        render(GEO_TEMPLATE_NAME, GEO_TEMPLATE, &ctx)
+    }
+
+    /// Renders the deck of `job` (text of `indent.edp`).
+    pub fn render_deck(&self, job: &JobInput) -> Result<String, BackendError> {
+        let (law, s0, b, n) = law_params_mpa(&job.material);
+        let c = &job.control;
+        let ctx = serde_json::json!({
+            "label": job.label,
+            "e_mpa": num(job.material.e_pa() * 1e-6),
+            "nu": num(job.material.nu()),
+            "law": law,
+            "sigma0_mpa": num(s0),
+            "jc_b_mpa": num(b),
+            "jc_n": num(n),
+            "h_fine_mm": num(job.mesh.h_fine_m * 1e3),
+            "penalty_factor": num(c.penalty_factor),
+            "force_target_n": num(c.force_target_n),
+            "depth_max_mm": num(c.depth_max_m * 1e3),
+            "n_steps": c.n_steps,
+            "newton_rtol": num(c.newton_rtol),
+            "max_newton_its": c.max_newton_its,
+            "max_cutbacks": c.max_cutbacks,
+        });
+        render(DECK_TEMPLATE_NAME, DECK_TEMPLATE, &ctx)
+    }
+
+    fn write(dir: &Path, name: &str, text: &str) -> Result<(), BackendError> {
+        let p = dir.join(name);
+        crate::util::atomic_write(&p, text.as_bytes())
+            .map_err(|e| BackendError::io("cannot write", &p, e))
+    }
+
+    fn probe(&self, program: &str, args: &[&str]) -> Result<std::process::Output, BackendError> {
+        let mut cmd = Command::new(program);
+        cmd.args(args);
+        self.solver_env(&mut cmd);
+        cmd.output().map_err(|e| BackendError::MissingProgram {
+            program: program.into(),
+            install: INSTALL_HINT.into(),
+            source: e,
+        })
+    }
+
+    fn solver_env(&self, cmd: &mut Command) {
+        cmd.env("FF_LOADPATH", &self.ff_loadpath);
+        cmd.env("OPENBLAS_NUM_THREADS", "1");
+        cmd.env("OMP_NUM_THREADS", "1");
+        if let Some(dir) = &self.openblas_dir {
+            let mut lp = dir.as_os_str().to_owned();
+            if let Some(old) = std::env::var_os("LD_LIBRARY_PATH") {
+                if !old.is_empty() {
+                    lp.push(":");
+                    lp.push(old);
+                }
+            }
+            cmd.env("LD_LIBRARY_PATH", lp);
+        }
+    }
+}
+
+impl Backend for FreeFem {
+    fn name(&self) -> &'static str {
+        "freefem"
+    }
+
+    fn version(&self) -> Result<String, BackendError> {
+        let dir = tempfile::tempdir()
+            .map_err(|e| BackendError::io("cannot create a temp folder", "/tmp", e))?;
+        let script = dir.path().join("version.edp");
+        std::fs::write(&script, "cout << \"FFVERSION=\" << version << endl;\n")
+            .map_err(|e| BackendError::io("cannot write", &script, e))?;
+        let script_s = script.to_string_lossy().into_owned();
+        let out = self.probe(&self.freefem_program, &["-nw", "-v", "0", "-ns", &script_s])?;
+        let text = String::from_utf8_lossy(&out.stdout);
+        let ff = text
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("FFVERSION="))
+            .map(str::to_owned)
+            .ok_or_else(|| BackendError::ProgramFailed {
+                program: format!("{} -nw -v 0 -ns {script_s}", self.freefem_program),
+                reason: format!(
+                    "no version line in its output ({}): {}",
+                    out.status,
+                    String::from_utf8_lossy(&out.stderr)
+                ),
+            })?;
+        let g = self.probe(&self.gmsh_program, &["--version"])?;
+        let gtext = format!(
+            "{}{}",
+            String::from_utf8_lossy(&g.stdout),
+            String::from_utf8_lossy(&g.stderr)
+        );
+        let gv = gtext.lines().next().unwrap_or("").trim().to_owned();
+        if !g.status.success() || gv.is_empty() {
+            return Err(BackendError::ProgramFailed {
+                program: format!("{} --version", self.gmsh_program),
+                reason: format!("{}: {gtext}", g.status),
+            });
+        }
+        Ok(format!("FreeFem++ {ff} (banner), gmsh {gv}"))
+    }
+
+    fn templates(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            (DECK_TEMPLATE_NAME.to_string(), DECK_TEMPLATE.to_string()),
+            (GEO_TEMPLATE_NAME.to_string(), GEO_TEMPLATE.to_string()),
+        ])
+    }
+
+    fn write_job(&self, job: &JobInput, dir: &Path) -> Result<Vec<Command>, BackendError> {
+        validate_job(job)?;
+        std::fs::create_dir_all(dir).map_err(|e| BackendError::io("cannot create", dir, e))?;
+        // stale outputs of an earlier run must not be mistaken for new ones
+        for f in [STATUS_FILE, STEPS_FILE, MESH_FILE] {
+            let p = dir.join(f);
+            if p.exists() {
+                std::fs::remove_file(&p).map_err(|e| BackendError::io("cannot remove", &p, e))?;
+            }
+        }
+        Self::write(dir, GEO_FILE, &self.render_geo(job)?)?;
+        Self::write(
+            dir,
+            HEIGHTFIELD_FILE,
+            &heightfield_text_mm(&job.height_field),
+        )?;
+        Self::write(dir, DECK_FILE, &self.render_deck(job)?)?;
+
+        let mut mesh = Command::new(&self.gmsh_program);
+        mesh.args(["-3", "-format", "msh22", GEO_FILE, "-o", MESH_FILE])
+            .current_dir(dir);
+        let mut solve = Command::new(&self.freefem_program);
+        solve
+            .args(["-nw", "-v", "0", "-ns", DECK_FILE])
+            .current_dir(dir);
+        self.solver_env(&mut solve);
+        Ok(vec![mesh, solve])
+    }
+
+    fn read_result(&self, dir: &Path) -> Result<JobOutput, BackendError> {
+        let sp = dir.join(STATUS_FILE);
+        let text = std::fs::read_to_string(&sp).map_err(|e| BackendError::BadOutput {
+            path: sp.clone(),
+            reason: format!(
+                "cannot read the status file ({e}): the solver did not finish; see run.log in {}",
+                dir.display()
+            ),
+        })?;
+        let st: DeckStatus = serde_json::from_str(&text).map_err(|e| BackendError::BadOutput {
+            path: sp.clone(),
+            reason: format!("not a valid deck status: {e}"),
+        })?;
+        let status = match (st.status.as_str(), st.reason.as_str()) {
+            ("completed", "force_target") => JobStatus::Completed {
+                reason: StopReason::ForceTarget,
+            },
+            ("completed", "depth_limit") => JobStatus::Completed {
+                reason: StopReason::DepthLimit,
+            },
+            ("failed", r) => JobStatus::Failed { reason: r.into() },
+            (s, r) => {
+                return Err(BackendError::BadOutput {
+                    path: sp,
+                    reason: format!("unknown status {s:?} with reason {r:?}"),
+                })
+            }
+        };
+        let steps = parse_steps_csv(&dir.join(STEPS_FILE))?;
+        let mut timings = serde_json::Map::new();
+        for (k, v) in st.rest {
+            timings.insert(k, v);
+        }
+        Ok(JobOutput {
+            steps,
+            status,
+            dofs: st.dofs,
+            solver_wall_s: st.wall_s,
+            solver_cpu_s: st.cpu_s,
+            timings: serde_json::Value::Object(timings),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fe::job::{Control, MeshSpec};
+
+    fn job() -> JobInput {
+        JobInput {
+            material: Material::steel_16mncr5(),
+            mesh: MeshSpec {
+                half_width_m: 3e-3,
+                depth_m: 3e-3,
+                h_fine_m: 3e-5,
+                grading: 0.3,
+                h_max_m: 6e-4,
+            },
+            control: Control {
+                force_target_n: 5000.0,
+                depth_max_m: 1e-4,
+                n_steps: 10,
+                penalty_factor: 10.0,
+                newton_rtol: 1e-6,
+                max_newton_its: 25,
+                max_cutbacks: 5,
+            },
+            height_field: HeightField {
+                nx: 3,
+                ny: 2,
+                x0_m: -1e-3,
+                y0_m: -1e-3,
+                dx_m: 1e-3,
+                dy_m: 2e-3,
+                height_m: vec![1e-4, 0.0, 2e-4, 3e-4, HeightField::MISS_M, 5e-4],
+            },
+            label: "unit".into(),
+        }
+    }
+
+    #[test]
+    fn deck_and_geometry_carry_the_job_values_in_mm_and_mpa() {
+        let ff = FreeFem::default();
+        let deck = ff.render_deck(&job()).unwrap();
+        assert!(deck.contains("real Emod = 2.1e5;"), "E in MPa");
+        assert!(deck.contains("int law = 2;"));
+        assert!(deck.contains("real sig0 = 5.88e2;"));
+        assert!(deck.contains("real jcB = 6.8e2;"));
+        assert!(deck.contains("real dmax = 1e-1;"));
+        assert!(!deck.contains("{{"), "unrendered placeholder");
+        let geo = ff.render_geo(&job()).unwrap();
+        assert!(geo.contains("L = 3e0;"));
+        assert!(geo.contains("C = 1e0;"), "contact square covers the field");
+        assert!(geo.contains("Plane Surface(7)"), "top is split");
+    }
+
+    #[test]
+    fn heightfield_file_is_in_mm_with_misses_far_away() {
+        let t = heightfield_text_mm(&job().height_field);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines[0], "3 2 -1e0 -1e0 1e0 2e0");
+        assert_eq!(lines.len(), 1 + 6);
+        assert_eq!(lines[1], "1e-1");
+        assert_eq!(lines[5], "1e3");
+    }
+
+    #[test]
+    fn invalid_jobs_are_refused_before_writing() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut j = job();
+        j.height_field.x0_m = 1e-4; // origin outside the field
+        let e = FreeFem::default().write_job(&j, dir.path()).unwrap_err();
+        assert!(matches!(e, BackendError::InvalidJob { .. }), "{e}");
+        assert!(!dir.path().join(DECK_FILE).exists());
+    }
+
+    #[test]
+    fn missing_status_file_is_a_clear_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = FreeFem::default().read_result(dir.path()).unwrap_err();
+        assert!(e.to_string().contains("did not finish"), "{e}");
+    }
+
+    #[test]
+    fn missing_solver_names_the_install_command() {
+        let ff = FreeFem {
+            freefem_program: "/nonexistent/FreeFem++".into(),
+            ..FreeFem::default()
+        };
+        let e = ff.version().unwrap_err();
+        assert!(e.to_string().contains("apt-get install"), "{e}");
+    }
+}

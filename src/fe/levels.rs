@@ -1,0 +1,267 @@
+//! Accuracy levels of the FE jobs (SPEC §4, "what accuracy costs in
+//! time"): mesh size and grading, block size, load steps, penalty and
+//! Newton tolerance as functions of the contact radius expected at the
+//! target force.
+//!
+//! All lengths scale with the expected contact radius `a` (Tabor estimate,
+//! [`expected_contact_radius_m`]): the block is a few `a` wide (FE-NOTES:
+//! ~6 a changed forces by < 1 % against a much larger block with a fixed
+//! base), the element size at the first contact point is a fraction of `a`
+//! and grows linearly with the distance from it (`h_fine + grading·ρ`),
+//! which both resolves the small contacts of the first steps and keeps the
+//! DOF count nearly independent of `a`.
+
+use crate::fe::job::{Control, Material, MeshSpec};
+use serde::{Deserialize, Serialize};
+
+/// How accurately (and expensively) a curve is computed.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[serde(rename_all = "lowercase")]
+pub enum AccuracyLevel {
+    /// Coarse mesh (≈ 6k P2 DOFs), 8 steps: ≲ 40 s CPU per job with
+    /// FreeFEM; for trying out a particle and for large libraries.
+    Draft,
+    /// ≈ 13k DOFs, 12 steps: the default for shipped libraries.
+    Standard,
+    /// ≈ 28k DOFs, 16 steps: the reference of the accuracy ladder. The
+    /// three levels refine the near field by the same factor 1.5 (h_fine
+    /// and grading), so that Richardson extrapolation applies.
+    Fine,
+}
+
+impl AccuracyLevel {
+    /// All levels, coarsest first.
+    pub const ALL: [AccuracyLevel; 3] = [
+        AccuracyLevel::Draft,
+        AccuracyLevel::Standard,
+        AccuracyLevel::Fine,
+    ];
+
+    /// Lower-case name (`draft`, `standard`, `fine`).
+    pub fn name(self) -> &'static str {
+        match self {
+            AccuracyLevel::Draft => "draft",
+            AccuracyLevel::Standard => "standard",
+            AccuracyLevel::Fine => "fine",
+        }
+    }
+
+    /// The knobs of this level (dimensionless, in units of the contact radius).
+    pub fn params(self) -> LevelParams {
+        match self {
+            AccuracyLevel::Draft => LevelParams {
+                h_fine_per_a: 1.0 / 6.0,
+                grading: 0.45,
+                h_max_per_a: 2.0,
+                half_width_per_a: 6.0,
+                depth_per_a: 6.0,
+                n_steps: 8,
+                penalty_factor: 10.0,
+                newton_rtol: 1e-5,
+                max_newton_its: 30,
+                max_cutbacks: 5,
+            },
+            AccuracyLevel::Standard => LevelParams {
+                h_fine_per_a: 1.0 / 9.0,
+                grading: 0.3,
+                h_max_per_a: 1.5,
+                half_width_per_a: 6.0,
+                depth_per_a: 6.0,
+                n_steps: 12,
+                penalty_factor: 10.0,
+                newton_rtol: 1e-6,
+                max_newton_its: 30,
+                max_cutbacks: 6,
+            },
+            AccuracyLevel::Fine => LevelParams {
+                h_fine_per_a: 1.0 / 13.5,
+                grading: 0.2,
+                h_max_per_a: 1.5,
+                half_width_per_a: 6.0,
+                depth_per_a: 6.0,
+                n_steps: 16,
+                penalty_factor: 10.0,
+                newton_rtol: 1e-7,
+                max_newton_its: 30,
+                max_cutbacks: 8,
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for AccuracyLevel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for AccuracyLevel {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "draft" => Ok(AccuracyLevel::Draft),
+            "standard" => Ok(AccuracyLevel::Standard),
+            "fine" => Ok(AccuracyLevel::Fine),
+            other => Err(format!(
+                "unknown accuracy level {other:?}: use draft, standard or fine"
+            )),
+        }
+    }
+}
+
+/// The knobs of one accuracy level, lengths in units of the expected
+/// contact radius `a` at the target force.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct LevelParams {
+    /// Element size at the first contact point / a.
+    pub h_fine_per_a: f64,
+    /// Growth of the element size with the distance ρ from the first
+    /// contact point (h = h_fine + grading·ρ).
+    pub grading: f64,
+    /// Largest element size / a.
+    pub h_max_per_a: f64,
+    /// Block half-width / a.
+    pub half_width_per_a: f64,
+    /// Block depth / a.
+    pub depth_per_a: f64,
+    /// Planned equal depth increments to the depth limit.
+    pub n_steps: usize,
+    /// Penalty stiffness in units of E/h_fine (FE-NOTES: 10 changes forces
+    /// by < 0.5 % against 50–100).
+    pub penalty_factor: f64,
+    /// Relative residual tolerance of Newton.
+    pub newton_rtol: f64,
+    /// Newton iterations before a step is cut.
+    pub max_newton_its: usize,
+    /// Step halvings allowed per step.
+    pub max_cutbacks: usize,
+}
+
+/// What is known about the indenter's shape for the contact-radius estimate.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub enum ShapeHint {
+    /// A particle of unknown local curvature (plastic estimate only; an
+    /// elastic block is treated as a sphere of radius 1 mm).
+    Unknown,
+    /// A sphere of this radius, m.
+    Sphere {
+        /// Radius, m.
+        radius_m: f64,
+    },
+}
+
+/// Representative plastic strain of Tabor's hardness relation (≈ 8 %): the
+/// flow stress of a hardening block is taken at this strain.
+pub const TABOR_REPRESENTATIVE_STRAIN: f64 = 0.08;
+
+/// Flow stress (Pa) of `material` at Tabor's representative strain
+/// (infinite for the elastic law).
+pub fn tabor_flow_stress_pa(material: &Material) -> f64 {
+    match *material {
+        Material::Elastic { .. } => f64::INFINITY,
+        Material::PerfectPlastic { sigma0_pa, .. } => sigma0_pa,
+        Material::JohnsonCook { a_pa, b_pa, n, .. } => {
+            a_pa + b_pa * TABOR_REPRESENTATIVE_STRAIN.powf(n)
+        }
+    }
+}
+
+/// Contact radius (m) expected at `force_n` (eq. `tabor_area_eq`):
+/// fully plastic contact with mean pressure 3·σ_flow, `A = F/(3σ_flow)`,
+/// `a = √(A/π)`; for the elastic law Hertz's radius for a sphere (radius
+/// from `shape`, 1 mm if unknown). The larger of the two is returned for
+/// plastic laws with a sphere hint (elastic contact is wider at small F).
+pub fn expected_contact_radius_m(material: &Material, force_n: f64, shape: ShapeHint) -> f64 {
+    let radius_m = match shape {
+        ShapeHint::Sphere { radius_m } => radius_m,
+        ShapeHint::Unknown => 1e-3,
+    };
+    let hertz = crate::fe::sphere::hertz_contact_radius_at_force_m(
+        material.e_pa(),
+        material.nu(),
+        radius_m,
+        force_n,
+    );
+    let sigma = tabor_flow_stress_pa(material);
+    if !sigma.is_finite() {
+        return hertz;
+    }
+    let tabor = (force_n.max(0.0) / (3.0 * sigma) / std::f64::consts::PI).sqrt();
+    match shape {
+        ShapeHint::Sphere { .. } => tabor.max(hertz),
+        ShapeHint::Unknown => tabor,
+    }
+}
+
+/// Mesh and load control of a job at `level` (eq. `level_scaling`):
+/// lengths from `expected_contact_radius_m` (see [`LevelParams`]), depth
+/// limit `depth_max_m`, force target `force_target_n`. `material` is
+/// accepted so that law-specific knobs can be added without changing
+/// callers; today the knobs are the same for every law.
+pub fn mesh_and_control(
+    level: AccuracyLevel,
+    material: &Material,
+    expected_contact_radius_m: f64,
+    depth_max_m: f64,
+    force_target_n: f64,
+) -> (MeshSpec, Control) {
+    let _ = material;
+    let p = level.params();
+    let a = expected_contact_radius_m;
+    let mesh = MeshSpec {
+        half_width_m: p.half_width_per_a * a,
+        depth_m: p.depth_per_a * a,
+        h_fine_m: p.h_fine_per_a * a,
+        grading: p.grading,
+        h_max_m: p.h_max_per_a * a,
+    };
+    let control = Control {
+        force_target_n,
+        depth_max_m,
+        n_steps: p.n_steps,
+        penalty_factor: p.penalty_factor,
+        newton_rtol: p.newton_rtol,
+        max_newton_its: p.max_newton_its,
+        max_cutbacks: p.max_cutbacks,
+    };
+    (mesh, control)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tabor_radius_gives_three_times_the_flow_stress() {
+        let m = Material::copper();
+        let a = expected_contact_radius_m(&m, 5000.0, ShapeHint::Unknown);
+        let p_mean = 5000.0 / (std::f64::consts::PI * a * a);
+        assert!((p_mean / 314e6 - 3.0).abs() < 1e-12, "{p_mean}");
+        // steel is harder: smaller contact at the same force
+        let s = expected_contact_radius_m(&Material::steel_16mncr5(), 5000.0, ShapeHint::Unknown);
+        assert!(s < a);
+    }
+
+    #[test]
+    fn levels_refine_monotonically() {
+        let m = Material::copper();
+        let mut last: Option<(MeshSpec, Control)> = None;
+        for l in AccuracyLevel::ALL {
+            let (mesh, c) = mesh_and_control(l, &m, 1e-3, 2e-4, 5000.0);
+            assert!(mesh.h_fine_m < mesh.h_max_m);
+            assert!(mesh.half_width_m >= 6e-3 - 1e-15);
+            if let Some((pm, pc)) = last {
+                assert!(mesh.h_fine_m < pm.h_fine_m);
+                assert!(mesh.grading < pm.grading);
+                assert!(c.n_steps > pc.n_steps);
+                assert!(c.newton_rtol < pc.newton_rtol);
+            }
+            last = Some((mesh, c));
+        }
+        assert_eq!(
+            "Standard".parse::<AccuracyLevel>(),
+            Ok(AccuracyLevel::Standard)
+        );
+        assert!("medium".parse::<AccuracyLevel>().is_err());
+    }
+}

@@ -1,0 +1,398 @@
+//! Preparing the FE indentation jobs of a particle (SPEC §1.2, §4): one job
+//! per support orientation r and body (copper, steel), pressing the face
+//! that points along −r into a block of that body's material.
+//!
+//! For each job:
+//! * expected contact radius `a` at the force target from
+//!   [`levels::expected_contact_radius_m`] (Tabor, plastic), per material;
+//! * height field ([`crate::particle::lower_surface_height_field`]) over a
+//!   square of half-width [`HEIGHTFIELD_MARGIN`]·a, spacing
+//!   h_fine/[`HEIGHTFIELD_POINTS_PER_H_FINE`], an odd number of points so
+//!   that the first contact point is a grid node;
+//! * depth limit ([`depth_limit_m`]): the geometric interference depth at
+//!   which the height field's footprint (points below that depth) reaches
+//!   the Tabor area π a², times [`DEPTH_MARGIN`], capped at
+//!   [`MAX_DEPTH_PER_HEIGHT`]·h_p (the force target normally stops the job
+//!   first);
+//! * mesh and load control from [`levels::mesh_and_control`];
+//! * the backend writes the files and returns the commands; the manifest
+//!   stores them with the job's content hash ([`manifest::job_hash`]).
+//!
+//! Layout: see [`crate::fe::manifest`].
+
+use crate::fe::backend::{Backend, JobInput};
+use crate::fe::error::FeError;
+use crate::fe::job::{HeightField, Material};
+use crate::fe::levels::{self, AccuracyLevel, ShapeHint};
+pub use crate::fe::manifest::folder_name;
+use crate::fe::manifest::{
+    self, Body, JobCommand, JobHashInput, Manifest, ManifestJob, ManifestOrientation,
+    MANIFEST_FILE, MANIFEST_FORMAT,
+};
+pub use crate::fe::run::backend_by_name;
+use crate::particle::support::{support_orientations, OrientationSet};
+use crate::particle::Particle;
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Force every job aims at, N (SPEC §1.2: curves should reach at least 5 kN).
+pub const FORCE_TARGET_N: f64 = 5000.0;
+/// Height-field half-width in units of the expected contact radius.
+pub const HEIGHTFIELD_MARGIN: f64 = 1.5;
+/// Height-field points per finest element size.
+pub const HEIGHTFIELD_POINTS_PER_H_FINE: f64 = 4.0;
+/// Depth limit over the geometric depth of the Tabor area (elastic
+/// sink-in needs more depth than the geometric estimate).
+pub const DEPTH_MARGIN: f64 = 1.5;
+/// Largest depth limit as a fraction of the particle height h_p(r).
+pub const MAX_DEPTH_PER_HEIGHT: f64 = 0.4;
+
+/// Settings of [`prepare`].
+#[derive(Debug, Clone)]
+pub struct PrepareOptions {
+    /// Accuracy level (mesh, steps, tolerances).
+    pub accuracy: AccuracyLevel,
+    /// Extra well-spread orientation pairs beyond the critical points.
+    pub extra_pairs: usize,
+    /// Project root: jobs go to `<out>/solver_decks/...`, results to `<out>/results`.
+    pub out_dir: PathBuf,
+    /// Force target of every job, N.
+    pub force_target_n: f64,
+}
+
+impl PrepareOptions {
+    /// Defaults: the given level, no extra pairs, out `.`, 5 kN.
+    pub fn new(accuracy: AccuracyLevel) -> Self {
+        PrepareOptions {
+            accuracy,
+            extra_pairs: 0,
+            out_dir: PathBuf::from("."),
+            force_target_n: FORCE_TARGET_N,
+        }
+    }
+}
+
+/// What [`prepare`] did.
+#[derive(Debug, Clone)]
+pub struct PrepareSummary {
+    /// Path of the written manifest.
+    pub manifest_path: PathBuf,
+    /// The manifest itself.
+    pub manifest: Manifest,
+    /// Jobs that already have a complete cached result (fe-run skips them).
+    pub cached_jobs: usize,
+    /// Things the user should know (height field too small, depth cap hit).
+    pub warnings: Vec<String>,
+    /// Wall time of the preparation, s.
+    pub wall_s: f64,
+}
+
+/// Manifest path of `particle_name` at `level` with `solver` under `out_dir`.
+pub fn manifest_path(
+    out_dir: &Path,
+    particle_name: &str,
+    level: AccuracyLevel,
+    solver: &str,
+) -> PathBuf {
+    out_dir
+        .join("solver_decks")
+        .join(folder_name(particle_name))
+        .join(format!("{}-{solver}", level.name()))
+        .join(MANIFEST_FILE)
+}
+
+/// Index of the antipode of every orientation (the one with r·r' closest
+/// to −1, which must be within 1e-6 of it).
+pub fn antipodes(r: &[Vector3<f64>]) -> Result<Vec<usize>, FeError> {
+    (0..r.len())
+        .map(|i| {
+            let (j, dot) = (0..r.len())
+                .map(|j| (j, r[i].dot(&r[j])))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .ok_or_else(|| FeError::Pairing("no orientations".into()))?;
+            if dot > -1.0 + 1e-6 {
+                return Err(FeError::Pairing(format!(
+                    "orientation {i} r = {:?} has no antipode in the set (closest r·r' = {dot})",
+                    r[i].as_slice()
+                )));
+            }
+            Ok(j)
+        })
+        .collect()
+}
+
+/// Depth limit (m) for a height field: DEPTH_MARGIN × the depth at which
+/// the area of points lower than it reaches `area_m2`, capped at `cap_m`.
+/// Returns the limit and whether the cap (or the field's extent) bounded it.
+pub fn depth_limit_m(hf: &HeightField, area_m2: f64, cap_m: f64) -> (f64, bool) {
+    let cell = hf.dx_m * hf.dy_m;
+    let mut h: Vec<f64> = hf
+        .height_m
+        .iter()
+        .copied()
+        .filter(|&v| v < HeightField::MISS_M)
+        .collect();
+    h.sort_by(f64::total_cmp);
+    let k = (area_m2 / cell).ceil() as usize;
+    let (d_geo, short) = match h.get(k) {
+        Some(&d) => (d, false),
+        None => (h.last().copied().unwrap_or(cap_m), true),
+    };
+    let d = DEPTH_MARGIN * d_geo;
+    if d > cap_m || d <= 0.0 {
+        (cap_m, true)
+    } else {
+        (d, short)
+    }
+}
+
+/// True if any point on the outer ring of `hf` lies below `depth_m` (the
+/// contact would reach the edge of the described surface).
+pub fn edge_in_contact(hf: &HeightField, depth_m: f64) -> bool {
+    let (nx, ny) = (hf.nx, hf.ny);
+    (0..nx)
+        .flat_map(|ix| [(ix, 0), (ix, ny - 1)])
+        .chain((0..ny).flat_map(|iy| [(0, iy), (nx - 1, iy)]))
+        .any(|(ix, iy)| hf.height_m[iy * nx + ix] < depth_m)
+}
+
+/// Prepares every job of `particle` (see the module docs) with `backend`
+/// and writes the manifest. Existing job folders are rewritten; cached
+/// results are untouched and reused by `fe-run` when the hash matches.
+pub fn prepare(
+    particle: &Particle,
+    backend: &dyn Backend,
+    opts: &PrepareOptions,
+) -> Result<PrepareSummary, FeError> {
+    let t0 = Instant::now();
+    let solver_version = backend.version()?;
+    let templates = backend.templates();
+    let set: OrientationSet = support_orientations(particle, opts.extra_pairs);
+    let r: Vec<Vector3<f64>> = set.orientations.iter().map(|o| o.r_body).collect();
+    let anti = antipodes(&r)?;
+    let orientations: Vec<ManifestOrientation> = set
+        .orientations
+        .iter()
+        .zip(&anti)
+        .map(|(o, &a)| ManifestOrientation {
+            r_body: [o.r_body.x, o.r_body.y, o.r_body.z],
+            alpha: o.alpha,
+            beta: o.beta,
+            h_p_m: o.h_p_m,
+            kind: serde_json::to_value(o.kind)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_else(|| format!("{:?}", o.kind).to_lowercase()),
+            antipode: a,
+        })
+        .collect();
+
+    let mpath = manifest_path(&opts.out_dir, &particle.name, opts.accuracy, backend.name());
+    let base = Manifest::base_dir(&mpath);
+    let results_rel = PathBuf::from("../../../results");
+
+    // Inputs of every job (height fields in parallel: the expensive part).
+    struct Planned {
+        id: String,
+        orientation: usize,
+        body: Body,
+        input: JobInput,
+        hf_half_width_m: f64,
+        hf_n: usize,
+        warnings: Vec<String>,
+    }
+    let pairs: Vec<(usize, Body)> = (0..orientations.len())
+        .flat_map(|i| Body::ALL.into_iter().map(move |b| (i, b)))
+        .collect();
+    let planned: Vec<Planned> = pairs
+        .par_iter()
+        .map(|&(i, body)| {
+            let o = &orientations[i];
+            let material: Material = body.material();
+            let a = levels::expected_contact_radius_m(&material, opts.force_target_n, ShapeHint::Unknown);
+            let hf_half = HEIGHTFIELD_MARGIN * a;
+            // levels' mesh spec does not depend on the depth limit: get h_fine first.
+            let (mesh0, _) = levels::mesh_and_control(opts.accuracy, &material, a, 1.0, opts.force_target_n);
+            let spacing = mesh0.h_fine_m / HEIGHTFIELD_POINTS_PER_H_FINE;
+            let mut n = (2.0 * hf_half / spacing).ceil() as usize + 1;
+            if n % 2 == 0 {
+                n += 1;
+            }
+            let hf = crate::particle::lower_surface_height_field(particle, &r[i], hf_half, n);
+            let area = std::f64::consts::PI * a * a;
+            let (depth_max, capped) = depth_limit_m(&hf, area, MAX_DEPTH_PER_HEIGHT * o.h_p_m);
+            let (mesh, control) =
+                levels::mesh_and_control(opts.accuracy, &material, a, depth_max, opts.force_target_n);
+            let id = format!("o{i:02}-{}", body.tag());
+            let mut warnings = Vec::new();
+            if capped {
+                warnings.push(format!(
+                    "job {id}: depth limit {:.1} µm bounded by the particle height or the height field; the {} N target may not be reached",
+                    depth_max * 1e6,
+                    opts.force_target_n
+                ));
+            }
+            if edge_in_contact(&hf, depth_max) {
+                warnings.push(format!(
+                    "job {id}: at the depth limit {:.1} µm the contact reaches the edge of the {:.3} mm height field",
+                    depth_max * 1e6,
+                    2e3 * hf_half
+                ));
+            }
+            let label = format!(
+                "{} {id} r=({:+.4},{:+.4},{:+.4}) {} h_p={:.4} mm {} {}",
+                particle.name,
+                o.r_body[0],
+                o.r_body[1],
+                o.r_body[2],
+                o.kind,
+                o.h_p_m * 1e3,
+                match body {
+                    Body::Copper => "copper",
+                    Body::Steel => "steel",
+                },
+                opts.accuracy
+            );
+            Planned {
+                id,
+                orientation: i,
+                body,
+                input: JobInput {
+                    material,
+                    mesh,
+                    control,
+                    height_field: hf,
+                    label,
+                },
+                hf_half_width_m: hf_half,
+                hf_n: n,
+                warnings,
+            }
+        })
+        .collect();
+
+    let mut jobs = Vec::with_capacity(planned.len());
+    let mut warnings = Vec::new();
+    for p in planned {
+        let dir = base.join(&p.id);
+        let hash = manifest::job_hash(&JobHashInput {
+            height_field: &p.input.height_field,
+            material: &p.input.material,
+            mesh: &p.input.mesh,
+            control: &p.input.control,
+            backend_name: backend.name(),
+            backend_version: &solver_version,
+            templates: &templates,
+        });
+        for f in [crate::fe::run::LOG_FILE, crate::fe::run::RUN_STATUS_FILE] {
+            let _ = std::fs::remove_file(dir.join(f));
+        }
+        let cmds = backend.write_job(&p.input, &dir)?;
+        let commands: Vec<JobCommand> = cmds
+            .iter()
+            .map(|c| JobCommand::from_command(c, &dir))
+            .collect();
+        let info = serde_json::json!({
+            "id": p.id,
+            "hash": hash,
+            "label": p.input.label,
+            "material": p.input.material,
+            "mesh": p.input.mesh,
+            "control": p.input.control,
+            "heightfield_half_width_m": p.hf_half_width_m,
+            "heightfield_n": p.hf_n,
+            "commands": commands,
+        });
+        let jp = dir.join("job.json");
+        crate::util::atomic_write_json(&jp, &info)
+            .map_err(|e| FeError::io("cannot write", &jp, e))?;
+        warnings.extend(p.warnings);
+        jobs.push(ManifestJob {
+            id: p.id.clone(),
+            orientation: p.orientation,
+            body: p.body,
+            material: p.input.material,
+            hash,
+            dir: PathBuf::from(&p.id),
+            commands,
+            mesh: p.input.mesh,
+            control: p.input.control,
+            heightfield_half_width_m: p.hf_half_width_m,
+            heightfield_n: p.hf_n,
+        });
+    }
+
+    let mut manifest = Manifest {
+        format: MANIFEST_FORMAT.into(),
+        particle_name: particle.name.clone(),
+        particle_hash: particle.hash.clone(),
+        accuracy: opts.accuracy.name().into(),
+        solver: backend.name().into(),
+        solver_version,
+        tribo_version: env!("CARGO_PKG_VERSION").into(),
+        extra_pairs: opts.extra_pairs,
+        h_min_m: set.h_min_m,
+        h_max_m: set.h_max_m,
+        morse: set.morse,
+        orientations,
+        jobs,
+        results_dir: results_rel,
+        prepare_wall_time_s: 0.0,
+    };
+    manifest.validate(&mpath)?;
+    manifest.prepare_wall_time_s = t0.elapsed().as_secs_f64();
+    manifest.save(&mpath)?;
+    let results_dir = base.join(&manifest.results_dir);
+    let cached_jobs = manifest
+        .jobs
+        .iter()
+        .filter(|j| crate::fe::run::load_cached(&results_dir, &j.hash).is_some())
+        .count();
+    Ok(PrepareSummary {
+        manifest_path: mpath,
+        manifest,
+        cached_jobs,
+        warnings,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn antipodes_pair_opposite_vectors_and_reject_an_open_set() {
+        let r = vec![
+            Vector3::new(0.0, 0.0, 1.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(0.0, 0.0, -1.0),
+            Vector3::new(-1.0, 0.0, 0.0),
+        ];
+        assert_eq!(antipodes(&r).unwrap(), vec![2, 3, 0, 1]);
+        assert!(antipodes(&r[..3]).is_err());
+    }
+
+    #[test]
+    fn depth_limit_of_a_sphere_matches_the_geometric_cap_depth() {
+        // Sphere R = 1 mm: footprint area at depth d is ≈ 2πRd.
+        let r = 1e-3;
+        let hf = crate::fe::sphere::sphere_height_field(r, 0.5e-3, 201);
+        let area = 2.0 * std::f64::consts::PI * r * 20e-6;
+        let (d, capped) = depth_limit_m(&hf, area, 1.0);
+        assert!(!capped);
+        assert!((d / (DEPTH_MARGIN * 20e-6) - 1.0).abs() < 0.05, "{d}");
+        let (d, capped) = depth_limit_m(&hf, area, 10e-6);
+        assert!(capped && d == 10e-6);
+        assert!(edge_in_contact(&hf, 0.2e-3));
+        assert!(!edge_in_contact(&hf, 50e-6));
+    }
+
+    #[test]
+    fn folder_names_are_sanitised() {
+        assert_eq!(folder_name("my grain #1"), "my_grain__1");
+        assert_eq!(folder_name(""), "particle");
+    }
+}

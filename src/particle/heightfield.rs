@@ -1,0 +1,73 @@
+//! The rigid indenter's lower surface as a height field (SPEC §1.2), by
+//! vertical ray casts on parry3d's TriMesh (BVH-accelerated, ~0.3 µs per ray).
+
+use super::Particle;
+use crate::fe::job::HeightField;
+use crate::orient::{angles_from_r, rotation_star};
+use nalgebra::{Point3, Vector3};
+use parry3d_f64::math::Vector as GVec;
+use parry3d_f64::query::{Ray, RayCast};
+use parry3d_f64::shape::TriMesh;
+
+/// Lower-surface height field of particle `p` in orientation `r_body`:
+/// the particle is rotated by R*(α, β) of r (so that r points along world
+/// +z and the face of orientation r points down), and vertical rays cast
+/// upward on an `n × n` grid of half-width `half_width_m` centred on the
+/// lowest point (x = y = 0 there; for a lowest edge or face, the mean of its
+/// vertices) give the height of the lower surface above the lowest point, m;
+/// [`HeightField::MISS_M`] where a ray misses. `n` is clamped to ≥ 2.
+///
+/// # Panics
+/// If the particle's triangles cannot form a parry TriMesh, which cannot
+/// happen for a validated [`Particle`].
+pub fn lower_surface_height_field(
+    p: &Particle,
+    r_body: &Vector3<f64>,
+    half_width_m: f64,
+    n: usize,
+) -> HeightField {
+    let n = n.max(2);
+    let (alpha, beta) = angles_from_r(r_body);
+    let rot = rotation_star(alpha, beta);
+    let rotated: Vec<Point3<f64>> = p.vertices_body_m.iter().map(|v| rot * v).collect();
+    let z_min = rotated.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
+    let z_max = rotated.iter().map(|v| v.z).fold(f64::NEG_INFINITY, f64::max);
+    let size = (z_max - z_min).max(f64::MIN_POSITIVE);
+    let tol = 1e-9 * size;
+    let (mut cx, mut cy, mut k) = (0.0, 0.0, 0usize);
+    for v in rotated.iter().filter(|v| v.z <= z_min + tol) {
+        cx += v.x;
+        cy += v.y;
+        k += 1;
+    }
+    let (cx, cy) = (cx / k as f64, cy / k as f64);
+    let verts: Vec<GVec> = rotated
+        .iter()
+        .map(|v| GVec::new(v.x - cx, v.y - cy, v.z - z_min))
+        .collect();
+    let mesh = TriMesh::new(verts, p.triangles.clone()).expect("a validated mesh is a TriMesh");
+    let d = 2.0 * half_width_m / (n - 1) as f64;
+    let z0 = -size;
+    let mut height_m = Vec::with_capacity(n * n);
+    for iy in 0..n {
+        let y = -half_width_m + iy as f64 * d;
+        for ix in 0..n {
+            let x = -half_width_m + ix as f64 * d;
+            let ray = Ray::new(GVec::new(x, y, z0), GVec::new(0.0, 0.0, 1.0));
+            let h = match mesh.cast_local_ray(&ray, 3.0 * size, true) {
+                Some(toi) => (z0 + toi).max(0.0),
+                None => HeightField::MISS_M,
+            };
+            height_m.push(h);
+        }
+    }
+    HeightField {
+        nx: n,
+        ny: n,
+        x0_m: -half_width_m,
+        y0_m: -half_width_m,
+        dx_m: d,
+        dy_m: d,
+        height_m,
+    }
+}

@@ -1,0 +1,779 @@
+//! Support orientations (SPEC §1.1): the critical points of the particle
+//! height h_p(r) = h_D(r) on the unit sphere, where h_D is the support
+//! function of the difference body D = K ⊕ (−K) of the particle's convex
+//! hull K.
+//!
+//! Method:
+//! 1. **Sampling**: an antipodally symmetric Fibonacci grid of
+//!    [`SupportOptions::n_samples`] directions, triangulated by its convex
+//!    hull; h_p at every sample (hill-climbing support queries).
+//! 2. **Discrete critical points** on the sample graph, with the total order
+//!    (h, index) (a symbolic perturbation that makes ties harmless): no lower
+//!    neighbour ⇒ minimum, no higher ⇒ maximum, 2m ≥ 4 sign changes of
+//!    h − h(centre) around the ring ⇒ saddle of multiplicity m − 1. The
+//!    discrete counts satisfy #max − #saddle + #min = 2 exactly.
+//! 3. **Refinement**, exact per configuration: zoom on a local grid around the
+//!    detection until few hull vertices are nearly active on either side,
+//!    then enumerate the configurations of those vertices — vertex–vertex
+//!    (r ∥ a − b: maxima), edge–vertex, vertex–edge and parallel edges (r
+//!    along the common perpendicular: saddles), face–vertex and edge–edge
+//!    (r the face normal or e1 × e2: minima) — and keep the nearest candidate
+//!    that is verified critical of the same kind: h_p(r)·r lies in the face of
+//!    D that supports r (the projections of the top and bottom support faces
+//!    onto the plane ⊥ r overlap), and that face has dimension 0 (maximum),
+//!    1 (saddle) or 2 (minimum).
+//! 4. **De-duplication** (angle < 1e-7 rad), optional merging of clusters of
+//!    detections closer than [`SupportOptions::merge_angle_rad`] (their
+//!    Morse indices add), **antipodal closure** (r and −r listed together),
+//!    and `extra_pairs` well-spread extra pairs (farthest point from the set).
+
+use super::convex::ConvexSupport;
+use super::Particle;
+use crate::orient::{angle_between, angles_from_r, convex_hull_indexed};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// Type of a support orientation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "lowercase")]
+pub enum CriticalKind {
+    /// Local maximum of h_p (vertex–vertex contact).
+    Max,
+    /// Local minimum of h_p (face–vertex or edge–edge contact).
+    Min,
+    /// Saddle of h_p (edge–vertex contact).
+    Saddle,
+    /// An extra, well-spread orientation added for interpolation accuracy.
+    Extra,
+}
+
+impl CriticalKind {
+    /// Morse index contribution: +1 for extrema, −1 for saddles, 0 for extras.
+    pub fn morse_sign(self) -> i64 {
+        match self {
+            CriticalKind::Max | CriticalKind::Min => 1,
+            CriticalKind::Saddle => -1,
+            CriticalKind::Extra => 0,
+        }
+    }
+}
+
+/// One support orientation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SupportOrientation {
+    /// Unit orientation vector, body frame.
+    pub r_body: Vector3<f64>,
+    /// α of r, rad ([`crate::orient::angles_from_r`]).
+    pub alpha: f64,
+    /// β of r, rad.
+    pub beta: f64,
+    /// Particle height h_p(r), m.
+    pub h_p_m: f64,
+    /// Critical point type.
+    pub kind: CriticalKind,
+}
+
+/// The antipodally closed set of support orientations of a particle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OrientationSet {
+    /// The orientations; r and −r are adjacent (pairs at 2k, 2k + 1).
+    pub orientations: Vec<SupportOrientation>,
+    /// Smallest width (min of h_p), m.
+    pub h_min_m: f64,
+    /// Largest width (max of h_p), m.
+    pub h_max_m: f64,
+    /// Number of maxima (both members of each pair counted).
+    pub n_max: usize,
+    /// Number of minima.
+    pub n_min: usize,
+    /// Number of saddles.
+    pub n_saddle: usize,
+    /// Number of extra orientations.
+    pub n_extra: usize,
+    /// #max − #saddle + #min (2 for a Morse function on the sphere).
+    pub morse: i64,
+}
+
+/// Accuracy knobs of [`support_orientations_with`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupportOptions {
+    /// Number of sample directions on the sphere (rounded up to even).
+    pub n_samples: usize,
+    /// Detections closer than this (rad) are merged into one critical
+    /// point whose Morse index is the sum of theirs (0 drops them). 0 keeps
+    /// every detection; a mesh that approximates a smooth surface needs
+    /// about its facet angle to suppress discretisation artefacts.
+    pub merge_angle_rad: f64,
+    /// Hulls with at most this many vertices are searched exhaustively
+    /// ([`exhaustive_critical_points`]: exact and complete, even for
+    /// nearly degenerate max–saddle pairs closer than the sample spacing);
+    /// larger ones by sampling and refinement. 0 forces sampling.
+    pub exhaustive_max_vertices: usize,
+}
+
+impl Default for SupportOptions {
+    fn default() -> Self {
+        SupportOptions {
+            n_samples: 20_000,
+            merge_angle_rad: 0.0,
+            exhaustive_max_vertices: 300,
+        }
+    }
+}
+
+/// Diagnostics of one search (beyond the set itself).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SupportStats {
+    /// Discrete maxima, minima and saddles (with multiplicity) on the grid.
+    pub discrete: [usize; 3],
+    /// Detections whose refinement found no verified critical point.
+    pub dropped: usize,
+    /// Detections merged into others (duplicates or clusters).
+    pub merged: usize,
+    /// Whether the exhaustive enumeration produced the set (the sampling
+    /// detections then only cross-check it).
+    pub exhaustive: bool,
+    /// Refined sampling detections not found in the exhaustive set (0
+    /// expected; only counted when `exhaustive`).
+    pub not_in_exhaustive: usize,
+}
+
+/// Support orientations with default options ([`SupportOptions::default`])
+/// and `extra_pairs` additional well-spread antipodal pairs.
+///
+/// # Panics
+/// If the particle's convex hull cannot be built, which cannot happen for a
+/// [`Particle`] that passed validation (closed, non-zero volume).
+pub fn support_orientations(p: &Particle, extra_pairs: usize) -> OrientationSet {
+    support_orientations_with(p, extra_pairs, &SupportOptions::default()).0
+}
+
+/// Support orientations with explicit options, plus search diagnostics.
+///
+/// # Panics
+/// As [`support_orientations`].
+pub fn support_orientations_with(
+    p: &Particle,
+    extra_pairs: usize,
+    opt: &SupportOptions,
+) -> (OrientationSet, SupportStats) {
+    let hull = p
+        .convex_support()
+        .expect("a validated particle has a convex hull");
+    search(&hull, extra_pairs, opt)
+}
+
+/// A sample grid on the sphere with its triangulation rings.
+struct SphereGrid {
+    points: Vec<Vector3<f64>>,
+    ring_start: Vec<usize>,
+    ring: Vec<usize>,
+}
+
+impl SphereGrid {
+    /// Antipodally symmetric Fibonacci grid (points 2i and 2i + 1 are
+    /// antipodes), slightly rotated off the coordinate axes.
+    fn new(n_samples: usize) -> SphereGrid {
+        let m = n_samples.div_ceil(2).max(8);
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let rot = nalgebra::Rotation3::from_euler_angles(0.1234, 0.2345, 0.3456);
+        let mut points = Vec::with_capacity(2 * m);
+        for i in 0..m {
+            let z = (i as f64 + 0.5) / m as f64;
+            let rho = (1.0 - z * z).sqrt();
+            let phi = golden * i as f64;
+            let p = rot * Vector3::new(rho * phi.cos(), rho * phi.sin(), z);
+            points.push(p);
+            points.push(-p);
+        }
+        let tris = convex_hull_indexed(&points).expect("Fibonacci points are in convex position");
+        let n = points.len();
+        // Link of every vertex: for a CCW (outward) triangle (a, b, c) the
+        // link of a contains b → c.
+        let mut next: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
+        for t in &tris {
+            let mut t = [t[0] as usize, t[1] as usize, t[2] as usize];
+            let nrm = (points[t[1]] - points[t[0]]).cross(&(points[t[2]] - points[t[0]]));
+            if nrm.dot(&points[t[0]]) < 0.0 {
+                t.swap(1, 2);
+            }
+            for k in 0..3 {
+                next[t[k]].push((t[(k + 1) % 3], t[(k + 2) % 3]));
+            }
+        }
+        let mut ring_start = Vec::with_capacity(n + 1);
+        let mut ring = Vec::with_capacity(6 * n);
+        ring_start.push(0);
+        for links in &next {
+            if let Some(&(first, _)) = links.first() {
+                let mut x = first;
+                for _ in 0..links.len() {
+                    ring.push(x);
+                    match links.iter().find(|(a, _)| *a == x) {
+                        Some(&(_, b)) => x = b,
+                        None => break,
+                    }
+                    if x == first {
+                        break;
+                    }
+                }
+            }
+            ring_start.push(ring.len());
+        }
+        SphereGrid {
+            points,
+            ring_start,
+            ring,
+        }
+    }
+
+    fn ring(&self, i: usize) -> &[usize] {
+        &self.ring[self.ring_start[i]..self.ring_start[i + 1]]
+    }
+}
+
+/// Classification of a vertex from the signs (true = higher) around its
+/// cyclic ring: Some((kind, multiplicity)) for critical points.
+fn classify_ring(higher: impl Iterator<Item = bool> + Clone) -> Option<(CriticalKind, usize)> {
+    let v: Vec<bool> = higher.collect();
+    if v.is_empty() {
+        return None;
+    }
+    if v.iter().all(|&h| h) {
+        return Some((CriticalKind::Min, 1));
+    }
+    if v.iter().all(|&h| !h) {
+        return Some((CriticalKind::Max, 1));
+    }
+    let changes = (0..v.len()).filter(|&k| v[k] != v[(k + 1) % v.len()]).count();
+    if changes >= 4 {
+        Some((CriticalKind::Saddle, changes / 2 - 1))
+    } else {
+        None
+    }
+}
+
+/// Strict total order on samples: (h, index).
+#[inline]
+fn higher(h: &[f64], a: usize, b: usize) -> bool {
+    h[a] > h[b] || (h[a] == h[b] && a > b)
+}
+
+fn search(
+    hull: &ConvexSupport,
+    extra_pairs: usize,
+    opt: &SupportOptions,
+) -> (OrientationSet, SupportStats) {
+    let grid = SphereGrid::new(opt.n_samples);
+    let n = grid.points.len();
+    // Heights in BFS order, warm-starting the hill climb from the parent.
+    let mut h = vec![f64::NAN; n];
+    let mut hints = vec![[0usize; 2]; n];
+    let mut queue = std::collections::VecDeque::new();
+    let mut seen = vec![false; n];
+    seen[0] = true;
+    queue.push_back((0usize, [0usize; 2]));
+    while let Some((i, mut hint)) = queue.pop_front() {
+        h[i] = hull.height_m(&grid.points[i], &mut hint);
+        hints[i] = hint;
+        for &j in grid.ring(i) {
+            if !seen[j] {
+                seen[j] = true;
+                queue.push_back((j, hint));
+            }
+        }
+    }
+    let mut stats = SupportStats::default();
+    let mut detections: Vec<(usize, CriticalKind, usize)> = Vec::new();
+    for i in 0..n {
+        if let Some((kind, mult)) = classify_ring(grid.ring(i).iter().map(|&j| higher(&h, j, i))) {
+            let k = match kind {
+                CriticalKind::Max => 0,
+                CriticalKind::Min => 1,
+                _ => 2,
+            };
+            stats.discrete[k] += mult;
+            detections.push((i, kind, mult));
+        }
+    }
+    let spacing = (4.0 * std::f64::consts::PI / n as f64).sqrt();
+    // Merge clusters of detections (index sum), if asked.
+    let detections = merge_clusters(&grid, &h, detections, opt.merge_angle_rad, &mut stats);
+    // Refine.
+    let mut reps: Vec<(Vector3<f64>, CriticalKind)> = Vec::new();
+    for &(i, kind) in &detections {
+        match refine(hull, &grid.points[i], kind, spacing, hints[i]) {
+            Some(r) => {
+                let r = canonical_sign(r);
+                if reps.iter().any(|(q, _)| angle_between(q, &r) < 1e-7) {
+                    stats.merged += 1;
+                } else {
+                    reps.push((r, kind));
+                }
+            }
+            None => stats.dropped += 1,
+        }
+    }
+    if hull.points.len() <= opt.exhaustive_max_vertices {
+        let exact = exhaustive_critical_points(hull);
+        stats.exhaustive = true;
+        stats.not_in_exhaustive = reps
+            .iter()
+            .filter(|(r, k)| {
+                !exact
+                    .iter()
+                    .any(|(q, kq)| kq == k && angle_between(q, r) < 1e-6)
+            })
+            .count();
+        reps = exact;
+    }
+    // Extra pairs: farthest sample point from the set (antipodes included).
+    let mut extra = Vec::new();
+    if extra_pairs > 0 {
+        let mut closeness: Vec<f64> = grid
+            .points
+            .iter()
+            .map(|p| reps.iter().map(|(q, _)| p.dot(q).abs()).fold(0.0, f64::max))
+            .collect();
+        for _ in 0..extra_pairs {
+            let (best, _) = closeness
+                .iter()
+                .enumerate()
+                .fold((0, f64::INFINITY), |acc, (i, &c)| if c < acc.1 { (i, c) } else { acc });
+            let r = canonical_sign(grid.points[best]);
+            for (c, p) in closeness.iter_mut().zip(&grid.points) {
+                *c = c.max(p.dot(&r).abs());
+            }
+            extra.push((r, CriticalKind::Extra));
+        }
+    }
+    // Sort representatives by kind, then height (descending).
+    let mut hints0 = [0usize; 2];
+    let mut all: Vec<(Vector3<f64>, CriticalKind, f64)> = reps
+        .into_iter()
+        .chain(extra)
+        .map(|(r, k)| (r, k, hull.height_m(&r, &mut hints0)))
+        .collect();
+    all.sort_by(|a, b| a.1.cmp(&b.1).then(b.2.total_cmp(&a.2)));
+    let mut orientations = Vec::with_capacity(2 * all.len());
+    for (r, kind, hp) in all {
+        for s in [r, -r] {
+            let (alpha, beta) = angles_from_r(&s);
+            orientations.push(SupportOrientation {
+                r_body: s,
+                alpha,
+                beta,
+                h_p_m: hp,
+                kind,
+            });
+        }
+    }
+    let count = |k| orientations.iter().filter(|o| o.kind == k).count();
+    let (n_max, n_min, n_saddle, n_extra) = (
+        count(CriticalKind::Max),
+        count(CriticalKind::Min),
+        count(CriticalKind::Saddle),
+        count(CriticalKind::Extra),
+    );
+    let crit = orientations.iter().filter(|o| o.kind != CriticalKind::Extra);
+    let h_min_m = crit.clone().map(|o| o.h_p_m).fold(f64::INFINITY, f64::min);
+    let h_max_m = crit.map(|o| o.h_p_m).fold(f64::NEG_INFINITY, f64::max);
+    (
+        OrientationSet {
+            orientations,
+            h_min_m,
+            h_max_m,
+            n_max,
+            n_min,
+            n_saddle,
+            n_extra,
+            morse: n_max as i64 - n_saddle as i64 + n_min as i64,
+        },
+        stats,
+    )
+}
+
+/// Sign of r with its largest-magnitude component positive (a canonical
+/// member of the pair ±r).
+fn canonical_sign(r: Vector3<f64>) -> Vector3<f64> {
+    let i = r.iamax();
+    if r[i] < 0.0 {
+        -r
+    } else {
+        r
+    }
+}
+
+/// Groups detections closer than `angle` (single linkage; antipodal
+/// detections are separate clusters) and replaces each group by one
+/// detection whose Morse index is the group's sum: +1 → the group's most
+/// extreme max (or min), −1 → its first saddle, 0 → dropped. With
+/// `angle = 0` saddles of multiplicity m > 1 are kept once each.
+fn merge_clusters(
+    grid: &SphereGrid,
+    h: &[f64],
+    det: Vec<(usize, CriticalKind, usize)>,
+    angle: f64,
+    stats: &mut SupportStats,
+) -> Vec<(usize, CriticalKind)> {
+    if angle <= 0.0 {
+        return det.into_iter().map(|(i, k, _)| (i, k)).collect();
+    }
+    let m = det.len();
+    let mut parent: Vec<usize> = (0..m).collect();
+    fn find(p: &mut [usize], i: usize) -> usize {
+        let mut i = i;
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for a in 0..m {
+        for b in a + 1..m {
+            if angle_between(&grid.points[det[a].0], &grid.points[det[b].0]) < angle {
+                let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+                parent[ra] = rb;
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for root in 0..m {
+        let members: Vec<usize> = (0..m).filter(|&i| find(&mut parent, i) == root).collect();
+        if members.is_empty() {
+            continue;
+        }
+        let index: i64 = members
+            .iter()
+            .map(|&i| det[i].1.morse_sign() * det[i].2 as i64)
+            .sum();
+        let n_max = members.iter().filter(|&&i| det[i].1 == CriticalKind::Max).count();
+        let n_min = members.iter().filter(|&&i| det[i].1 == CriticalKind::Min).count();
+        let pick = match index {
+            1 if n_max >= n_min && n_max > 0 => members
+                .iter()
+                .filter(|&&i| det[i].1 == CriticalKind::Max)
+                .max_by(|&&a, &&b| h[det[a].0].total_cmp(&h[det[b].0]))
+                .map(|&i| (det[i].0, CriticalKind::Max)),
+            1 => members
+                .iter()
+                .filter(|&&i| det[i].1 == CriticalKind::Min)
+                .min_by(|&&a, &&b| h[det[a].0].total_cmp(&h[det[b].0]))
+                .map(|&i| (det[i].0, CriticalKind::Min)),
+            -1 => members
+                .iter()
+                .find(|&&i| det[i].1 == CriticalKind::Saddle)
+                .map(|&i| (det[i].0, CriticalKind::Saddle)),
+            _ => None,
+        };
+        stats.merged += members.len() - usize::from(pick.is_some());
+        out.extend(pick);
+    }
+    out
+}
+
+/// Zoom from a detection at sample `c0` to an exact critical point of
+/// `kind` (see the module docs); None if none is verified nearby.
+fn refine(
+    hull: &ConvexSupport,
+    c0: &Vector3<f64>,
+    kind: CriticalKind,
+    spacing: f64,
+    hint: [usize; 2],
+) -> Option<Vector3<f64>> {
+    const K: i32 = 4;
+    let mut c = *c0;
+    let mut s = spacing / 2.0;
+    let mut hint = hint;
+    let scale = hull.radius_m;
+    for _ in 0..80 {
+        let (t, b) = active_sets(hull, &c, 2.0 * scale * (K as f64) * s);
+        if t.len() * b.len() <= 36 || s < 1e-11 {
+            break;
+        }
+        // Local grid in the tangent plane.
+        let (e1, e2) = tangent_basis(&c);
+        let w = (2 * K + 1) as usize;
+        let mut hv = vec![0.0; w * w];
+        let mut pts = vec![Vector3::zeros(); w * w];
+        for j in -K..=K {
+            for i in -K..=K {
+                let k = ((j + K) as usize) * w + (i + K) as usize;
+                pts[k] = (c + e1 * (i as f64 * s) + e2 * (j as f64 * s)).normalize();
+                hv[k] = hull.height_m(&pts[k], &mut hint);
+            }
+        }
+        const RING: [(i32, i32); 6] = [(1, 0), (1, 1), (0, 1), (-1, 0), (-1, -1), (0, -1)];
+        let mut best: Option<(i32, usize)> = None;
+        for j in 1 - K..K {
+            for i in 1 - K..K {
+                let k = ((j + K) as usize) * w + (i + K) as usize;
+                let ring = RING.iter().map(|&(di, dj)| {
+                    let q = ((j + dj + K) as usize) * w + (i + di + K) as usize;
+                    higher(&hv, q, k)
+                });
+                if let Some((kd, _)) = classify_ring(ring) {
+                    if kd == kind {
+                        let d = i * i + j * j;
+                        if best.is_none_or(|(bd, _)| d < bd) {
+                            best = Some((d, k));
+                        }
+                    }
+                }
+            }
+        }
+        match best {
+            Some((_, k)) => {
+                c = pts[k];
+                s /= 2.0;
+            }
+            None => {
+                // No such point inside the patch: move to the patch's most
+                // extreme point (extrema) or just zoom (saddles).
+                let k = match kind {
+                    CriticalKind::Max => (0..w * w).max_by(|&a, &b| hv[a].total_cmp(&hv[b])),
+                    CriticalKind::Min => (0..w * w).min_by(|&a, &b| hv[a].total_cmp(&hv[b])),
+                    _ => None,
+                };
+                match k {
+                    Some(k) => c = pts[k],
+                    None => s /= 2.0,
+                }
+            }
+        }
+    }
+    let rho = 2.0 * (K as f64) * s;
+    let (t, b) = active_sets(hull, &c, 2.0 * scale * rho + 1e-12 * scale);
+    let mut best: Option<(f64, Vector3<f64>)> = None;
+    let mut consider = |r: Vector3<f64>| {
+        let n = r.norm();
+        if !(n > 0.0) {
+            return;
+        }
+        let r = r / n;
+        let ang = angle_between(&r, &c);
+        if ang > 2.0 * rho + 1e-9 {
+            return;
+        }
+        if best.is_some_and(|(a, _)| a <= ang) {
+            return;
+        }
+        if classify_exact(hull, &r) == Some(kind) {
+            best = Some((ang, r));
+        }
+    };
+    let in_t = |i: usize| t.contains(&i);
+    let in_b = |i: usize| b.contains(&i);
+    let pts = &hull.points;
+    match kind {
+        CriticalKind::Max => {
+            for &a in &t {
+                for &bb in &b {
+                    consider(pts[a] - pts[bb]);
+                }
+            }
+        }
+        CriticalKind::Saddle => {
+            for e in hull.edges.iter() {
+                let (p0, d) = (pts[e[0]], pts[e[1]] - pts[e[0]]);
+                let foot = |w: &Vector3<f64>| p0 + d * ((w - p0).dot(&d) / d.dot(&d));
+                if in_t(e[0]) && in_t(e[1]) {
+                    for &w in &b {
+                        consider(foot(&pts[w]) - pts[w]);
+                    }
+                }
+                if in_b(e[0]) && in_b(e[1]) {
+                    for &a in &t {
+                        consider(pts[a] - foot(&pts[a]));
+                    }
+                }
+            }
+        }
+        CriticalKind::Min => {
+            for (f, n) in hull.faces.iter().zip(&hull.normals) {
+                if f.iter().all(|&i| in_t(i)) {
+                    consider(*n);
+                }
+                if f.iter().all(|&i| in_b(i)) {
+                    consider(-n);
+                }
+            }
+            let te: Vec<&[usize; 2]> =
+                hull.edges.iter().filter(|e| in_t(e[0]) && in_t(e[1])).collect();
+            let be: Vec<&[usize; 2]> =
+                hull.edges.iter().filter(|e| in_b(e[0]) && in_b(e[1])).collect();
+            for e1 in &te {
+                let d1 = pts[e1[1]] - pts[e1[0]];
+                for e2 in &be {
+                    let d2 = pts[e2[1]] - pts[e2[0]];
+                    let x = d1.cross(&d2);
+                    if x.norm() > 1e-12 * d1.norm() * d2.norm() {
+                        let sgn = x.dot(&(pts[e1[0]] - pts[e2[0]])).signum();
+                        consider(x * sgn);
+                    }
+                }
+            }
+        }
+        CriticalKind::Extra => {}
+    }
+    best.map(|(_, r)| r)
+}
+
+/// Hull vertices within `delta` of the top (max v·r) and bottom (min v·r).
+fn active_sets(hull: &ConvexSupport, r: &Vector3<f64>, delta: f64) -> (Vec<usize>, Vec<usize>) {
+    let (lo, hi) = hull.extent_brute(r);
+    let mut t = Vec::new();
+    let mut b = Vec::new();
+    for (i, p) in hull.points.iter().enumerate() {
+        let d = p.dot(r);
+        if d >= hi - delta {
+            t.push(i);
+        }
+        if d <= lo + delta {
+            b.push(i);
+        }
+    }
+    (t, b)
+}
+
+fn tangent_basis(c: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let a = if c.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = c.cross(&a).normalize();
+    let e2 = c.cross(&e1);
+    (e1, e2)
+}
+
+/// Exact classification of direction `r` (unit): Some(kind) when r is a
+/// critical point of h_p (h_p(r)·r lies in the face of D supporting r),
+/// with kind from that face's dimension; None otherwise.
+pub fn classify_exact(hull: &ConvexSupport, r: &Vector3<f64>) -> Option<CriticalKind> {
+    let tol = 1e-9 * hull.radius_m;
+    let (t, b) = active_sets(hull, r, tol);
+    let (e1, e2) = tangent_basis(r);
+    let mut pts2: Vec<[f64; 2]> = Vec::with_capacity(t.len() * b.len());
+    for &i in &t {
+        for &j in &b {
+            let d = hull.points[i] - hull.points[j];
+            pts2.push([d.dot(&e1), d.dot(&e2)]);
+        }
+    }
+    // Affine dimension of the projected face and whether it contains 0.
+    let p0 = pts2[0];
+    let far = pts2
+        .iter()
+        .copied()
+        .max_by(|a, c| dist2(a, &p0).total_cmp(&dist2(c, &p0)))
+        .unwrap_or(p0);
+    if dist2(&far, &p0).sqrt() <= tol {
+        return (dist2(&p0, &[0.0, 0.0]).sqrt() <= 10.0 * tol).then_some(CriticalKind::Max);
+    }
+    let u = [far[0] - p0[0], far[1] - p0[1]];
+    let ul = (u[0] * u[0] + u[1] * u[1]).sqrt();
+    let u = [u[0] / ul, u[1] / ul];
+    let off = |p: &[f64; 2]| (p[0] - p0[0]) * (-u[1]) + (p[1] - p0[1]) * u[0];
+    let max_off = pts2.iter().map(|p| off(p).abs()).fold(0.0, f64::max);
+    if max_off <= tol {
+        // Segment: 0 on the line and between the ends.
+        let o = off(&[0.0, 0.0]);
+        let along = |p: &[f64; 2]| p[0] * u[0] + p[1] * u[1];
+        let lo = pts2.iter().map(along).fold(f64::INFINITY, f64::min);
+        let hi = pts2.iter().map(along).fold(f64::NEG_INFINITY, f64::max);
+        let z = along(&[0.0, 0.0]);
+        return (o.abs() <= 10.0 * tol && z >= lo - 10.0 * tol && z <= hi + 10.0 * tol)
+            .then_some(CriticalKind::Saddle);
+    }
+    // Polygon: 0 inside the 2-D convex hull (monotone chain).
+    let hull2 = convex_hull_2d(&mut pts2);
+    let n = hull2.len();
+    let inside = (0..n).all(|k| {
+        let a = hull2[k];
+        let c = hull2[(k + 1) % n];
+        let ex = [c[0] - a[0], c[1] - a[1]];
+        let len = (ex[0] * ex[0] + ex[1] * ex[1]).sqrt();
+        // Signed distance of 0 from the edge line (positive inside for CCW).
+        (ex[0] * (-a[1]) - ex[1] * (-a[0])) / len >= -10.0 * tol
+    });
+    inside.then_some(CriticalKind::Min)
+}
+
+fn dist2(a: &[f64; 2], b: &[f64; 2]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
+}
+
+/// Counter-clockwise convex hull of 2-D points (Andrew's monotone chain).
+fn convex_hull_2d(p: &mut [[f64; 2]]) -> Vec<[f64; 2]> {
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    let cross = |o: &[f64; 2], a: &[f64; 2], b: &[f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut h: Vec<[f64; 2]> = Vec::with_capacity(p.len() + 1);
+    for pass in 0..2 {
+        let start = h.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for q in iter {
+            while h.len() >= start + 2 && cross(&h[h.len() - 2], &h[h.len() - 1], q) <= 0.0 {
+                h.pop();
+            }
+            h.push(*q);
+        }
+        h.pop();
+    }
+    h
+}
+
+/// Every critical point of h_p by exhaustive enumeration of the
+/// configurations of the hull (all vertex pairs, edge–vertex pairs, faces
+/// and edge pairs), each verified by [`classify_exact`]; one member of each
+/// antipodal pair (canonical sign), de-duplicated. O(E²·V): a reference for
+/// small hulls (tests), not for large meshes.
+pub fn exhaustive_critical_points(hull: &ConvexSupport) -> Vec<(Vector3<f64>, CriticalKind)> {
+    let pts = &hull.points;
+    let mut out: Vec<(Vector3<f64>, CriticalKind)> = Vec::new();
+    let mut consider = |r: Vector3<f64>, want: CriticalKind| {
+        let n = r.norm();
+        if !(n > 0.0) {
+            return;
+        }
+        let r = canonical_sign(r / n);
+        if out.iter().any(|(q, _)| angle_between(q, &r) < 1e-7) {
+            return;
+        }
+        if classify_exact(hull, &r) == Some(want) {
+            out.push((r, want));
+        }
+    };
+    for a in 0..pts.len() {
+        for b in a + 1..pts.len() {
+            consider(pts[a] - pts[b], CriticalKind::Max);
+        }
+    }
+    for e in &hull.edges {
+        let (p0, d) = (pts[e[0]], pts[e[1]] - pts[e[0]]);
+        for w in pts {
+            let foot = p0 + d * ((w - p0).dot(&d) / d.dot(&d));
+            consider(foot - w, CriticalKind::Saddle);
+        }
+    }
+    for n in &hull.normals {
+        consider(*n, CriticalKind::Min);
+    }
+    for (k, e1) in hull.edges.iter().enumerate() {
+        let d1 = pts[e1[1]] - pts[e1[0]];
+        for e2 in &hull.edges[k + 1..] {
+            let d2 = pts[e2[1]] - pts[e2[0]];
+            let x = d1.cross(&d2);
+            if x.norm() > 1e-12 * d1.norm() * d2.norm() {
+                consider(x, CriticalKind::Min);
+            }
+        }
+    }
+    out
+}

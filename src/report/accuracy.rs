@@ -1,0 +1,575 @@
+//! What accuracy costs in time (SPEC §4): for every accuracy knob, the
+//! error against the finest setting and the wall time, as one table
+//! ([`KnobRow`]) and one plot.
+//!
+//! Knobs:
+//! * **FE level** (draft/standard/fine): read from the FE ladder files
+//!   `results/ladder-*.json` that the FE stage writes; when none exist the
+//!   table says so — nothing is invented.
+//! * **Support orientations** (critical points only vs + k extra pairs):
+//!   error of the interpolated curve h*(F) (SPEC §1.4) against a direct
+//!   evaluation of the same contact model at test orientations that are not
+//!   support points. With no FE runs at hand this uses the analytic contact
+//!   model (labelled `analytic` in the table): the direct curve at r is
+//!   Eq. 1 with the exact h_p(r) and the paraboloid-fit face radii at ±r.
+//! * **Integrator tolerance** (rtol ladder on a fixed scene): error of the
+//!   mean and standard deviation of F_N and of the mean h0 against the
+//!   tightest rtol.
+//! * **Topography resolution**: processed fraction and maximum depth
+//!   against the finest grid, for the same particle tracks.
+
+use super::stats::Summary;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Errors of the accuracy study.
+#[derive(Debug, thiserror::Error)]
+pub enum AccuracyError {
+    /// Writing a file failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Drawing the plot failed.
+    #[error("cannot draw {path}: {reason}")]
+    Plot {
+        /// The image.
+        path: PathBuf,
+        /// The cause.
+        reason: String,
+    },
+    /// A stage failed while measuring a knob.
+    #[error("accuracy knob {knob}: {reason}")]
+    Stage {
+        /// The knob.
+        knob: String,
+        /// What failed.
+        reason: String,
+    },
+}
+
+/// One setting of one knob.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KnobRow {
+    /// Knob name (`FE level`, `support orientations`, `integrator rtol`,
+    /// `topography resolution`).
+    pub knob: String,
+    /// The setting (e.g. `draft`, `+2 pairs (48)`, `1e-5`, `20 µm`).
+    pub setting: String,
+    /// Relative error against the finest setting (None: not available;
+    /// 0 for the reference itself).
+    pub error: Option<f64>,
+    /// What the error measures.
+    pub error_measure: String,
+    /// Wall time of this setting, s (None: not measured).
+    pub wall_time_s: Option<f64>,
+    /// Source and remarks (`analytic model`, `FE ladder file …`, …).
+    pub note: String,
+}
+
+/// Reads every `ladder-*.json` in `results_dir` as FE-level rows. The file
+/// format is the FE stage's; this reader takes any JSON with an array of
+/// objects (top level or under `levels`/`rows`), the level named by
+/// `level`/`accuracy`, the wall time by the first key containing `wall`,
+/// and the error by the first key containing `err` (relative). When no
+/// file exists, one row says so.
+pub fn fe_ladder_rows(results_dir: &Path) -> Vec<KnobRow> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(results_dir)
+        .map(|d| {
+            d.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    let n = p.file_name().unwrap_or_default().to_string_lossy();
+                    n.starts_with("ladder-") && n.ends_with(".json")
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    files.sort();
+    let mut rows = Vec::new();
+    for f in &files {
+        let parsed: Option<serde_json::Value> = std::fs::read_to_string(f)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        let note = format!("FE ladder file {}", f.display());
+        let Some(v) = parsed else {
+            rows.push(KnobRow {
+                knob: "FE level".into(),
+                setting: "?".into(),
+                error: None,
+                error_measure: "unreadable ladder file".into(),
+                wall_time_s: None,
+                note,
+            });
+            continue;
+        };
+        let arr = v
+            .as_array()
+            .or_else(|| v.get("levels").and_then(|x| x.as_array()))
+            .or_else(|| v.get("rows").and_then(|x| x.as_array()))
+            .cloned()
+            .unwrap_or_default();
+        for item in arr {
+            let Some(obj) = item.as_object() else { continue };
+            let setting = ["level", "accuracy", "name"]
+                .iter()
+                .find_map(|k| obj.get(*k).and_then(|x| x.as_str()).map(str::to_owned))
+                .unwrap_or_else(|| "?".into());
+            let find = |pat: &str| {
+                obj.iter()
+                    .filter(|(k, _)| k.to_lowercase().contains(pat))
+                    .find_map(|(k, x)| x.as_f64().map(|x| (k.clone(), x)))
+            };
+            let err = find("err");
+            let wall = find("wall");
+            rows.push(KnobRow {
+                knob: "FE level".into(),
+                setting,
+                error: err.as_ref().map(|e| e.1),
+                error_measure: err.map_or("no error field in the file".into(), |e| e.0),
+                wall_time_s: wall.map(|w| w.1),
+                note: note.clone(),
+            });
+        }
+    }
+    if rows.is_empty() {
+        rows.push(KnobRow {
+            knob: "FE level".into(),
+            setting: "draft / standard / fine".into(),
+            error: None,
+            error_measure: "not available".into(),
+            wall_time_s: None,
+            note: format!(
+                "no FE ladder file ({}/ladder-*.json) found: the FE accuracy ladder has not been run",
+                results_dir.display()
+            ),
+        });
+    }
+    rows
+}
+
+/// Relative error |a − b| / |b| (absolute when b = 0).
+pub fn rel_err(a: f64, b: f64) -> f64 {
+    if b == 0.0 {
+        (a - b).abs()
+    } else {
+        ((a - b) / b).abs()
+    }
+}
+
+/// Statistics of one dynamics run used by the rtol knob.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RunStats {
+    /// Mean F_N, N.
+    pub fn_mean_n: f64,
+    /// Standard deviation of F_N, N.
+    pub fn_std_n: f64,
+    /// Mean h0, m.
+    pub h0_mean_m: f64,
+    /// Wall time, s.
+    pub wall_time_s: f64,
+    /// Accepted steps.
+    pub steps: u64,
+}
+
+impl RunStats {
+    /// From a dynamics result (statistics window only).
+    pub fn of(r: &crate::dynamics::SimResult) -> RunStats {
+        let i0 = r.stats_start_index.min(r.timeseries.t_s.len());
+        let f = Summary::of(&r.timeseries.fn_n[i0..]);
+        let h = Summary::of(&r.timeseries.h0_m[i0..]);
+        RunStats {
+            fn_mean_n: f.map_or(f64::NAN, |s| s.mean),
+            fn_std_n: f.map_or(f64::NAN, |s| s.std),
+            h0_mean_m: h.map_or(f64::NAN, |s| s.mean),
+            wall_time_s: r.wall_time_s,
+            steps: r.counters.steps_accepted,
+        }
+    }
+}
+
+/// Rows of the rtol knob from (rtol, stats) pairs; the smallest rtol is the
+/// reference. The error is the largest of the relative errors of mean F_N,
+/// std F_N and mean h0; `scene` describes the fixed scene.
+pub fn rtol_rows(runs: &[(f64, RunStats)], scene: &str) -> Vec<KnobRow> {
+    let Some(reference) = runs
+        .iter()
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|r| r.1)
+    else {
+        return Vec::new();
+    };
+    let mut sorted = runs.to_vec();
+    sorted.sort_by(|a, b| b.0.total_cmp(&a.0));
+    sorted
+        .iter()
+        .map(|(rtol, s)| {
+            let e_mean = rel_err(s.fn_mean_n, reference.fn_mean_n);
+            let e_std = rel_err(s.fn_std_n, reference.fn_std_n);
+            let e_h0 = rel_err(s.h0_mean_m, reference.h0_mean_m);
+            KnobRow {
+                knob: "integrator rtol".into(),
+                setting: format!("{rtol:.0e}"),
+                error: Some(e_mean.max(e_std).max(e_h0)),
+                error_measure: "max rel. error of mean F_N, std F_N, mean h0".into(),
+                wall_time_s: Some(s.wall_time_s),
+                note: format!(
+                    "{scene}; mean F_N {:.3} N (err {e_mean:.1e}), std F_N {:.3} N (err {e_std:.1e}), mean h0 {:.5} mm (err {e_h0:.1e}), {} steps",
+                    s.fn_mean_n,
+                    s.fn_std_n,
+                    s.h0_mean_m * 1e3,
+                    s.steps
+                ),
+            }
+        })
+        .collect()
+}
+
+/// Result of one topography resolution.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TopoStats {
+    /// Grid spacing used, m.
+    pub resolution_m: f64,
+    /// Processed-area fraction.
+    pub processed_fraction: f64,
+    /// Maximum depth, m.
+    pub max_depth_m: f64,
+    /// Stamping wall time, s.
+    pub wall_time_s: f64,
+    /// Grid points.
+    pub n_points: usize,
+}
+
+/// Rows of the topography knob; the finest grid is the reference. The
+/// error is the larger of the relative errors of processed fraction and
+/// maximum depth.
+pub fn topography_rows(runs: &[TopoStats], tracks: &str) -> Vec<KnobRow> {
+    let Some(reference) = runs
+        .iter()
+        .min_by(|a, b| a.resolution_m.total_cmp(&b.resolution_m))
+        .copied()
+    else {
+        return Vec::new();
+    };
+    let mut sorted = runs.to_vec();
+    sorted.sort_by(|a, b| b.resolution_m.total_cmp(&a.resolution_m));
+    sorted
+        .iter()
+        .map(|t| {
+            let e_a = rel_err(t.processed_fraction, reference.processed_fraction);
+            let e_d = rel_err(t.max_depth_m, reference.max_depth_m);
+            KnobRow {
+                knob: "topography resolution".into(),
+                setting: format!("{:.1} µm", t.resolution_m * 1e6),
+                error: Some(e_a.max(e_d)),
+                error_measure: "max rel. error of processed fraction, max depth".into(),
+                wall_time_s: Some(t.wall_time_s),
+                note: format!(
+                    "{tracks}; {} points, processed {:.4} % (err {e_a:.1e}), max depth {:.3} µm (err {e_d:.1e})",
+                    t.n_points,
+                    t.processed_fraction * 100.0,
+                    t.max_depth_m * 1e6
+                ),
+            }
+        })
+        .collect()
+}
+
+/// Rows of the support-orientation knob: for each number of extra pairs
+/// in `extra_pairs`, an analytic library of `particle` (scene materials and
+/// effects) is interpolated at `n_test` seeded uniform random orientations
+/// and compared with the direct analytic curve there (module docs). The
+/// error is the mean relative force error at the gap that the direct curve
+/// gives for 300 N: |F*_load(h(300 N)) − 300 N| / 300 N. `per_job_s`, when
+/// known (from an FE library's provenance), turns the number of FE jobs
+/// (2 per orientation: copper and steel) into an estimated FE wall time;
+/// otherwise the wall time is that of building the analytic library.
+pub fn orientation_rows(
+    particle: &crate::particle::Particle,
+    materials: &crate::scene::MaterialsSpec,
+    effects: &crate::scene::EffectSet,
+    extra_pairs: &[usize],
+    n_test: usize,
+    seed: u64,
+    per_job_s: Option<(f64, String)>,
+) -> Result<Vec<KnobRow>, AccuracyError> {
+    use crate::curves::eval::CurveTable;
+    use crate::scene::analytic as an;
+    use nalgebra::Vector3;
+    use rand::{Rng, SeedableRng};
+    const F_REF_N: f64 = 300.0;
+    let (disc, spec) = an::analytic_materials(materials, effects);
+    let grid = crate::curves::analytic::default_force_grid_n();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let tests: Vec<Vector3<f64>> = (0..n_test)
+        .map(|_| {
+            let z: f64 = rng.random_range(-1.0..1.0);
+            let phi: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+            let rho = (1.0 - z * z).sqrt();
+            Vector3::new(rho * phi.cos(), rho * phi.sin(), z)
+        })
+        .collect();
+    // Direct curves at the test orientations: exact h_p, fitted radii.
+    let direct: Vec<(f64, f64)> = tests
+        .iter()
+        .map(|r| {
+            let h_p = particle.height_m(r);
+            let rb = an::face_radius_m(&particle.vertices_body_m, &(-r));
+            let rt = an::face_radius_m(&particle.vertices_body_m, r);
+            (h_p, h_p - disc.depth_m(rb, F_REF_N) - spec.depth_m(rt, F_REF_N))
+        })
+        .collect();
+    let mut rows = Vec::new();
+    for &k in extra_pairs {
+        let t0 = std::time::Instant::now();
+        let set = crate::particle::support::support_orientations(particle, k);
+        let o: Vec<_> = set
+            .orientations
+            .iter()
+            .map(|s| {
+                let kind = serde_json::to_value(s.kind)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_owned))
+                    .unwrap_or_else(|| "extra".into());
+                (s.r_body, kind, s.h_p_m)
+            })
+            .collect();
+        let supports = an::mesh_supports(&particle.vertices_body_m, &o);
+        let lib = an::library(
+            &supports,
+            &disc,
+            &spec,
+            &grid,
+            &format!("accuracy study, {} + {k} extra pairs", particle.name),
+            &particle.hash,
+        )
+        .map_err(|e| AccuracyError::Stage {
+            knob: "support orientations".into(),
+            reason: e.to_string(),
+        })?;
+        let table = CurveTable::new(&lib, "accuracy analytic library").map_err(|e| {
+            AccuracyError::Stage {
+                knob: "support orientations".into(),
+                reason: e.to_string(),
+            }
+        })?;
+        let build_s = t0.elapsed().as_secs_f64();
+        let (mut e_force, mut e_h0, mut e_force_max) = (0.0, 0.0, 0.0f64);
+        let mut hint = 0usize;
+        for (r, (h_p, h_ref)) in tests.iter().zip(&direct) {
+            let c = table.curve_at(r, &mut hint);
+            let mut seg = 0usize;
+            let f = c.force_load_n(*h_ref, &mut seg).force_n;
+            let ef = ((f - F_REF_N) / F_REF_N).abs();
+            e_force += ef;
+            e_force_max = e_force_max.max(ef);
+            e_h0 += (c.h0_m() - h_p).abs();
+        }
+        let n = tests.len().max(1) as f64;
+        let n_orient = lib.orientations.len();
+        let (wall, cost_note) = match &per_job_s {
+            Some((t, src)) => (
+                Some(t * 2.0 * n_orient as f64),
+                format!("est. FE time = {} jobs × {t:.1} s/job ({src})", 2 * n_orient),
+            ),
+            None => (
+                Some(build_s),
+                format!("wall = analytic build; FE cost would be {} jobs", 2 * n_orient),
+            ),
+        };
+        rows.push(KnobRow {
+            knob: "support orientations".into(),
+            setting: format!("+{k} pairs ({n_orient})"),
+            error: Some(e_force / n),
+            error_measure: format!("mean rel. force error at h(300 N), {} random orientations", tests.len()),
+            wall_time_s: wall,
+            note: format!(
+                "ANALYTIC contact model (no FE runs); max force error {:.2e}, mean |h*(0) − h_p| = {:.2} µm; {cost_note}",
+                e_force_max,
+                e_h0 / n * 1e6
+            ),
+        });
+    }
+    Ok(rows)
+}
+
+/// The markdown table of `rows`.
+pub fn markdown_table(rows: &[KnobRow]) -> String {
+    let mut s = String::from(
+        "| knob | setting | error vs finest | error measure | wall time / s | note |\n|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} |",
+            r.knob,
+            r.setting,
+            r.error.map_or("n/a".into(), |e| {
+                if e == 0.0 {
+                    "0 (reference)".into()
+                } else {
+                    format!("{e:.2e}")
+                }
+            }),
+            r.error_measure,
+            r.wall_time_s.map_or("n/a".into(), |w| format!("{w:.3}")),
+            r.note.replace('|', "/")
+        );
+    }
+    s
+}
+
+/// Writes `dir/accuracy.md` (title, `preamble`, the table), `accuracy.json`
+/// and `accuracy.png` (error vs wall time, log–log, one series per knob;
+/// the references, with error 0, sit on the bottom edge). Returns the
+/// table text.
+pub fn write_accuracy(
+    dir: &Path,
+    rows: &[KnobRow],
+    preamble: &str,
+) -> Result<String, AccuracyError> {
+    let io = |p: &Path| {
+        let path = p.to_owned();
+        move |source| AccuracyError::Io { path, source }
+    };
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let table = markdown_table(rows);
+    let png = dir.join("accuracy.png");
+    draw_accuracy_png(&png, rows)?;
+    let md = format!(
+        "# What accuracy costs in time\n\n{preamble}\n\n{table}\n![error vs wall time](accuracy.png)\n"
+    );
+    let p = dir.join("accuracy.md");
+    crate::util::atomic_write(&p, md.as_bytes()).map_err(io(&p))?;
+    let p = dir.join("accuracy.json");
+    crate::util::atomic_write_json(&p, &serde_json::json!({ "format": "tribo-accuracy/1", "rows": rows }))
+        .map_err(io(&p))?;
+    Ok(table)
+}
+
+fn draw_accuracy_png(path: &Path, rows: &[KnobRow]) -> Result<(), AccuracyError> {
+    use plotters::prelude::*;
+    super::plot::init_fonts();
+    let err = |e: String| AccuracyError::Plot {
+        path: path.to_owned(),
+        reason: e,
+    };
+    let pts: Vec<(&str, f64, f64, &str)> = rows
+        .iter()
+        .filter_map(|r| Some((r.knob.as_str(), r.wall_time_s?, r.error?, r.setting.as_str())))
+        .filter(|p| p.1 > 0.0)
+        .collect();
+    let positive: Vec<f64> = pts.iter().map(|p| p.2).filter(|e| *e > 0.0).collect();
+    let e_lo = positive.iter().copied().fold(f64::INFINITY, f64::min);
+    let e_hi = positive.iter().copied().fold(0.0, f64::max);
+    let (e_lo, e_hi) = if e_lo.is_finite() && e_hi > 0.0 {
+        (e_lo / 3.0, e_hi * 3.0)
+    } else {
+        (1e-6, 1.0)
+    };
+    let t_lo = pts.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let t_hi = pts.iter().map(|p| p.1).fold(0.0, f64::max);
+    let (t_lo, t_hi) = if t_lo.is_finite() && t_hi > 0.0 {
+        (t_lo / 2.0, t_hi * 2.0)
+    } else {
+        (1e-3, 1.0)
+    };
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("error vs wall time per accuracy knob", ("sans-serif", 22).into_font())
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((t_lo..t_hi).log_scale(), (e_lo..e_hi).log_scale())
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc("wall time / s")
+        .y_desc("relative error vs finest")
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    let mut knobs: Vec<&str> = pts.iter().map(|p| p.0).collect();
+    knobs.dedup();
+    for (i, knob) in knobs.iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        let series: Vec<(f64, f64)> = pts
+            .iter()
+            .filter(|p| p.0 == *knob)
+            .map(|p| (p.1, if p.2 > 0.0 { p.2 } else { e_lo }))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(series.clone(), colour.stroke_width(2)))
+            .map_err(|e| err(e.to_string()))?
+            .label(*knob)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        chart
+            .draw_series(series.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+            .map_err(|e| err(e.to_string()))?;
+        for p in pts.iter().filter(|p| p.0 == *knob) {
+            let y = if p.2 > 0.0 { p.2 } else { e_lo };
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    p.3.to_string(),
+                    (p.1, y),
+                    ("sans-serif", 13).into_font(),
+                )))
+                .map_err(|e| err(e.to_string()))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_ladder_is_stated_not_invented() {
+        let dir = tempfile::tempdir().unwrap();
+        let rows = fe_ladder_rows(dir.path());
+        assert_eq!(rows.len(), 1);
+        assert!(rows[0].error.is_none() && rows[0].wall_time_s.is_none());
+        assert!(rows[0].note.contains("no FE ladder file"));
+    }
+
+    #[test]
+    fn ladder_file_fields_are_read() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(
+            dir.path().join("ladder-sphere.json"),
+            r#"{"levels":[{"level":"draft","wall_time_s":3.5,"rel_error_vs_fine":0.04},{"level":"fine","wall_time_s":40.0,"rel_error_vs_fine":0.0}]}"#,
+        )
+        .unwrap();
+        let rows = fe_ladder_rows(dir.path());
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].setting, "draft");
+        assert_eq!(rows[0].error, Some(0.04));
+        assert_eq!(rows[0].wall_time_s, Some(3.5));
+    }
+
+    #[test]
+    fn rtol_reference_has_zero_error() {
+        let s = |m: f64| RunStats {
+            fn_mean_n: m,
+            fn_std_n: 10.0,
+            h0_mean_m: 1e-3,
+            wall_time_s: 1.0,
+            steps: 1,
+        };
+        let rows = rtol_rows(&[(1e-3, s(310.0)), (1e-6, s(300.0))], "x");
+        assert_eq!(rows[0].setting, "1e-3");
+        assert!((rows[0].error.unwrap() - 10.0 / 300.0).abs() < 1e-12);
+        assert_eq!(rows[1].error, Some(0.0));
+    }
+}

@@ -1,0 +1,780 @@
+//! Designs of experiments (SPEC §2.5): the paper's one-factor-at-a-time
+//! design repeated over seeds, and its report — per factor (n_p, v_T, F_g)
+//! violin plots (kernel density) with box, mean, min and max of h0, ḣ0 and
+//! F_N; per test the maximum imprint depth and the processed area with
+//! Student-t confidence intervals across seeds; the invariants of every
+//! run (mean F_N / F_g, momentum balance, mean ḣ0).
+//!
+//! This module only aggregates and draws: the runs themselves come from
+//! [`crate::scene::pipeline`], driven by `tribo doe`.
+
+use super::stats::{kde, MeanInterval, Summary};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Confidence level of the intervals across seeds.
+pub const CONFIDENCE: f64 = 0.95;
+
+/// Errors writing a DOE report.
+#[derive(Debug, thiserror::Error)]
+pub enum DoeError {
+    /// Writing a file failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Drawing a plot failed.
+    #[error("cannot draw {path}: {reason}")]
+    Plot {
+        /// The image.
+        path: PathBuf,
+        /// The cause.
+        reason: String,
+    },
+    /// No run to report.
+    #[error("the design produced no successful run; see the errors above")]
+    Empty,
+}
+
+/// Everything a DOE report needs from one run (one scene, one seed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Scene name (the design point / test).
+    pub scene: String,
+    /// Seed of this repeat.
+    pub seed: u64,
+    /// n_p.
+    pub n_particles: usize,
+    /// v_T, m/s.
+    pub v_t_m_per_s: f64,
+    /// F_g, N.
+    pub f_g_n: f64,
+    /// F_N over the statistics window (uniform output times), N.
+    pub fn_n: Summary,
+    /// h0 over the statistics window, m.
+    pub h0_m: Summary,
+    /// ḣ0 over the statistics window, m/s.
+    pub h0dot_m_per_s: Summary,
+    /// Mean F_N / F_g (invariant: ≈ 1 over a long run).
+    pub mean_fn_over_fg: f64,
+    /// Momentum balance: |F_g + m2·Δż2/T − mean F_N| / F_g over the
+    /// statistics window (0 for the continuous model).
+    pub momentum_relative_error: f64,
+    /// Maximum imprint depth, m (None without the topography effect).
+    pub max_depth_m: Option<f64>,
+    /// Processed-area fraction A_pro/A_tot (None without topography).
+    pub processed_fraction: Option<f64>,
+    /// Accepted integrator steps.
+    pub steps_accepted: u64,
+    /// Force evaluations beyond the last library point.
+    pub extrapolated_evaluations: u64,
+    /// Wall time of the run (dynamics + topography), s.
+    pub wall_time_s: f64,
+    /// Curve library used (path or "analytic: …").
+    pub library: String,
+    /// Folder of this run's own outputs, relative to the DOE folder.
+    pub run_dir: String,
+}
+
+/// Time samples of one run for the distribution plots (uniform output
+/// times in the statistics window, thinned to at most [`MAX_SAMPLES`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunSamples {
+    /// F_N, N.
+    pub fn_n: Vec<f64>,
+    /// h0, m.
+    pub h0_m: Vec<f64>,
+    /// ḣ0, m/s.
+    pub h0dot_m_per_s: Vec<f64>,
+}
+
+/// Largest number of time samples kept per run for the plots.
+pub const MAX_SAMPLES: usize = 4000;
+
+impl RunSamples {
+    /// Thins `x` to at most [`MAX_SAMPLES`] evenly spaced values.
+    pub fn thin(x: &[f64]) -> Vec<f64> {
+        if x.len() <= MAX_SAMPLES {
+            return x.to_vec();
+        }
+        let step = x.len() as f64 / MAX_SAMPLES as f64;
+        (0..MAX_SAMPLES)
+            .map(|i| x[((i as f64 * step) as usize).min(x.len() - 1)])
+            .collect()
+    }
+}
+
+/// The three factors of the paper's design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Factor {
+    /// Number of particles n_p.
+    NParticles,
+    /// Disc velocity v_T.
+    VT,
+    /// Dead-weight load F_g.
+    FG,
+}
+
+impl Factor {
+    /// All three.
+    pub const ALL: [Factor; 3] = [Factor::NParticles, Factor::VT, Factor::FG];
+
+    /// Label with unit.
+    pub fn label(self) -> &'static str {
+        match self {
+            Factor::NParticles => "n_p",
+            Factor::VT => "v_T / (m/s)",
+            Factor::FG => "F_g / N",
+        }
+    }
+
+    /// File-name tag.
+    pub fn tag(self) -> &'static str {
+        match self {
+            Factor::NParticles => "n_p",
+            Factor::VT => "v_t",
+            Factor::FG => "f_g",
+        }
+    }
+
+    /// The factor's value in a run.
+    pub fn value(self, r: &RunRecord) -> f64 {
+        match self {
+            Factor::NParticles => r.n_particles as f64,
+            Factor::VT => r.v_t_m_per_s,
+            Factor::FG => r.f_g_n,
+        }
+    }
+}
+
+/// Key of a design point's factor values (bit-exact, for grouping).
+fn point_key(r: &RunRecord) -> [u64; 3] {
+    [
+        r.n_particles as u64,
+        r.v_t_m_per_s.to_bits(),
+        r.f_g_n.to_bits(),
+    ]
+}
+
+/// For one factor: the design points whose other two factors equal the
+/// most common combination among the runs (the OFAT baseline), as
+/// (factor value, scene names) sorted by value. Empty when the factor takes
+/// fewer than two values there.
+pub fn factor_levels(runs: &[RunRecord], f: Factor) -> Vec<(f64, Vec<String>)> {
+    let others = |r: &RunRecord| -> [u64; 2] {
+        let k = point_key(r);
+        match f {
+            Factor::NParticles => [k[1], k[2]],
+            Factor::VT => [k[0], k[2]],
+            Factor::FG => [k[0], k[1]],
+        }
+    };
+    // Count distinct design points (scenes) per baseline, not runs.
+    let mut per_base: BTreeMap<[u64; 2], BTreeMap<u64, Vec<String>>> = BTreeMap::new();
+    for r in runs {
+        let names = per_base
+            .entry(others(r))
+            .or_default()
+            .entry(f.value(r).to_bits())
+            .or_default();
+        if !names.contains(&r.scene) {
+            names.push(r.scene.clone());
+        }
+    }
+    let Some((_, levels)) = per_base
+        .into_iter()
+        .max_by_key(|(base, lv)| (lv.len(), std::cmp::Reverse(*base)))
+    else {
+        return Vec::new();
+    };
+    if levels.len() < 2 {
+        return Vec::new();
+    }
+    let mut out: Vec<(f64, Vec<String>)> = levels
+        .into_iter()
+        .map(|(bits, names)| (f64::from_bits(bits), names))
+        .collect();
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
+}
+
+/// Per design point (scene): the cross-seed aggregates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PointSummary {
+    /// Scene name.
+    pub scene: String,
+    /// n_p.
+    pub n_particles: usize,
+    /// v_T, m/s.
+    pub v_t_m_per_s: f64,
+    /// F_g, N.
+    pub f_g_n: f64,
+    /// Number of seeds that ran.
+    pub seeds: usize,
+    /// Mean F_N across seeds (t-interval), N.
+    pub mean_fn_n: Option<MeanInterval>,
+    /// Mean h0 across seeds, m.
+    pub mean_h0_m: Option<MeanInterval>,
+    /// Maximum imprint depth across seeds, m.
+    pub max_depth_m: Option<MeanInterval>,
+    /// Processed-area fraction across seeds.
+    pub processed_fraction: Option<MeanInterval>,
+}
+
+/// Aggregates the runs per scene (in order of first appearance).
+pub fn point_summaries(runs: &[RunRecord]) -> Vec<PointSummary> {
+    let mut order: Vec<String> = Vec::new();
+    for r in runs {
+        if !order.contains(&r.scene) {
+            order.push(r.scene.clone());
+        }
+    }
+    order
+        .into_iter()
+        .map(|name| {
+            let rs: Vec<&RunRecord> = runs.iter().filter(|r| r.scene == name).collect();
+            let col = |f: &dyn Fn(&RunRecord) -> Option<f64>| -> Vec<f64> {
+                rs.iter().filter_map(|r| f(r)).collect()
+            };
+            PointSummary {
+                scene: name.clone(),
+                n_particles: rs[0].n_particles,
+                v_t_m_per_s: rs[0].v_t_m_per_s,
+                f_g_n: rs[0].f_g_n,
+                seeds: rs.len(),
+                mean_fn_n: MeanInterval::t_interval(&col(&|r| Some(r.fn_n.mean)), CONFIDENCE),
+                mean_h0_m: MeanInterval::t_interval(&col(&|r| Some(r.h0_m.mean)), CONFIDENCE),
+                max_depth_m: MeanInterval::t_interval(&col(&|r| r.max_depth_m), CONFIDENCE),
+                processed_fraction: MeanInterval::t_interval(
+                    &col(&|r| r.processed_fraction),
+                    CONFIDENCE,
+                ),
+            }
+        })
+        .collect()
+}
+
+/// The three plotted quantities: (name, unit label, scale to the unit, accessor).
+type Quantity = (&'static str, &'static str, f64, fn(&RunSamples) -> &Vec<f64>);
+
+const QUANTITIES: [Quantity; 3] = [
+    ("h0", "h0 / mm", 1e3, |s| &s.h0_m),
+    ("h0dot", "dh0/dt / (mm/s)", 1e3, |s| &s.h0dot_m_per_s),
+    ("F_N", "F_N / N", 1.0, |s| &s.fn_n),
+];
+
+/// What [`write_report`] wrote.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReportFiles {
+    /// report.md.
+    pub report_md: PathBuf,
+    /// doe.json.
+    pub doe_json: PathBuf,
+    /// doe.csv.
+    pub doe_csv: PathBuf,
+    /// Every PNG.
+    pub pngs: Vec<PathBuf>,
+}
+
+/// Writes `dir/report.md`, `dir/doe.json`, `dir/doe.csv` and the PNGs.
+/// `samples[i]` belongs to `runs[i]`; `failures` lists (scene, seed, error)
+/// of runs that failed (reported, not hidden); `title` heads the report.
+pub fn write_report(
+    dir: &Path,
+    title: &str,
+    runs: &[RunRecord],
+    samples: &[RunSamples],
+    failures: &[(String, u64, String)],
+) -> Result<ReportFiles, DoeError> {
+    if runs.is_empty() {
+        return Err(DoeError::Empty);
+    }
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| DoeError::Io { path, source }
+    };
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let points = point_summaries(runs);
+    let mut files = ReportFiles {
+        report_md: dir.join("report.md"),
+        doe_json: dir.join("doe.json"),
+        doe_csv: dir.join("doe.csv"),
+        pngs: Vec::new(),
+    };
+
+    // Per factor: distributions of h0, ḣ0, F_N per level.
+    let mut factor_sections = String::new();
+    for f in Factor::ALL {
+        let levels = factor_levels(runs, f);
+        if levels.is_empty() {
+            let _ = writeln!(
+                factor_sections,
+                "### Factor {}\n\nNot varied in this design (fewer than two levels at a common baseline).\n",
+                f.label()
+            );
+            continue;
+        }
+        let png = dir.join(format!("factor-{}.png", f.tag()));
+        let mut pooled: Vec<Vec<RunSamples>> = Vec::new();
+        for (_, names) in &levels {
+            pooled.push(
+                runs.iter()
+                    .zip(samples)
+                    .filter(|(r, _)| names.contains(&r.scene))
+                    .map(|(_, s)| s.clone())
+                    .collect(),
+            );
+        }
+        draw_factor_png(&png, f, &levels, &pooled)?;
+        files.pngs.push(png.clone());
+        let _ = writeln!(
+            factor_sections,
+            "### Factor {}\n\n![{}]({})\n\nPooled over every seed; violin = Gaussian kernel density \
+             (Silverman bandwidth), box = quartiles, whiskers = min/max, dot = mean.\n",
+            f.label(),
+            f.tag(),
+            png.file_name().unwrap_or_default().to_string_lossy()
+        );
+        let _ = writeln!(
+            factor_sections,
+            "| {} | scenes | runs | h0 mean / mm | h0 min | h0 max | ḣ0 mean / (mm/s) | ḣ0 min | ḣ0 max | F_N mean / N | F_N min | F_N max |\n|---|---|---|---|---|---|---|---|---|---|---|---|",
+            f.label()
+        );
+        for ((v, names), runs_at) in levels.iter().zip(&pooled) {
+            let cat = |q: fn(&RunSamples) -> &Vec<f64>| -> Vec<f64> {
+                runs_at.iter().flat_map(|s| q(s).iter().copied()).collect()
+            };
+            let sh = Summary::of(&cat(|s| &s.h0_m));
+            let sd = Summary::of(&cat(|s| &s.h0dot_m_per_s));
+            let sf = Summary::of(&cat(|s| &s.fn_n));
+            let three = |s: Option<Summary>, k: f64| match s {
+                Some(s) => format!("{:.4} | {:.4} | {:.4}", s.mean * k, s.min * k, s.max * k),
+                None => "– | – | –".into(),
+            };
+            let _ = writeln!(
+                factor_sections,
+                "| {} | {} | {} | {} | {} | {} |",
+                fmt_value(*v),
+                names.join(", "),
+                runs_at.len(),
+                three(sh, 1e3),
+                three(sd, 1e3),
+                three(sf, 1.0)
+            );
+        }
+        factor_sections.push('\n');
+    }
+
+    // Per test: max depth and processed area with t-intervals.
+    let has_topo = runs.iter().any(|r| r.max_depth_m.is_some());
+    let mut test_section = String::new();
+    if has_topo {
+        let png = dir.join("topography-per-test.png");
+        draw_topography_png(&png, &points)?;
+        files.pngs.push(png.clone());
+        let _ = writeln!(
+            test_section,
+            "![topography per test]({})\n",
+            png.file_name().unwrap_or_default().to_string_lossy()
+        );
+    }
+    let _ = writeln!(
+        test_section,
+        "| scene | n_p | v_T / (m/s) | F_g / N | seeds | mean F_N / N (±{p}%) | mean h0 / mm (±{p}%) | max depth / µm (±{p}%) | processed area / % (±{p}%) |\n|---|---|---|---|---|---|---|---|---|",
+        p = (CONFIDENCE * 100.0).round()
+    );
+    for p in &points {
+        let ci = |m: &Option<MeanInterval>, k: f64, digits: usize| match m {
+            Some(m) if m.half_width.is_finite() => {
+                format!("{:.*} ± {:.*}", digits, m.mean * k, digits, m.half_width * k)
+            }
+            Some(m) => format!("{:.*} (1 seed)", digits, m.mean * k),
+            None => "–".into(),
+        };
+        let _ = writeln!(
+            test_section,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            p.scene,
+            p.n_particles,
+            fmt_value(p.v_t_m_per_s),
+            fmt_value(p.f_g_n),
+            p.seeds,
+            ci(&p.mean_fn_n, 1.0, 2),
+            ci(&p.mean_h0_m, 1e3, 4),
+            ci(&p.max_depth_m, 1e6, 2),
+            ci(&p.processed_fraction, 100.0, 3),
+        );
+    }
+
+    // Invariants per run.
+    let mut inv = String::from(
+        "| scene | seed | mean F_N / F_g | momentum error / F_g | mean ḣ0 / (µm/s) | steps | extrapolated evals | wall / s |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in runs {
+        let _ = writeln!(
+            inv,
+            "| {} | {} | {:.4} | {:.2e} | {:.3} | {} | {} | {:.1} |",
+            r.scene,
+            r.seed,
+            r.mean_fn_over_fg,
+            r.momentum_relative_error,
+            r.h0dot_m_per_s.mean * 1e6,
+            r.steps_accepted,
+            r.extrapolated_evaluations,
+            r.wall_time_s
+        );
+    }
+
+    let libraries: Vec<&str> = {
+        let mut l: Vec<&str> = runs.iter().map(|r| r.library.as_str()).collect();
+        l.sort();
+        l.dedup();
+        l
+    };
+    let mut md = String::new();
+    let _ = writeln!(md, "# {title}\n");
+    let _ = writeln!(
+        md,
+        "{} runs ({} design points × seeds); curve libraries: {}.\n\nAll statistics use the uniformly spaced output times after the settling travel. Intervals across seeds are two-sided Student-t intervals of the mean at {:.0} %. Every number is in `doe.json` and `doe.csv`.\n",
+        runs.len(),
+        points.len(),
+        libraries.join("; "),
+        CONFIDENCE * 100.0
+    );
+    if !failures.is_empty() {
+        let _ = writeln!(md, "## Failed runs\n");
+        for (s, seed, e) in failures {
+            let _ = writeln!(md, "- {s}, seed {seed}: {e}");
+        }
+        md.push('\n');
+    }
+    let _ = writeln!(md, "## Per factor\n\n{factor_sections}");
+    let _ = writeln!(md, "## Per test\n\n{test_section}");
+    let _ = writeln!(
+        md,
+        "## Invariants of each run\n\nOver a long run mean F_N/F_g → 1 and mean ḣ0 → 0; the momentum balance F_g + m2·Δż2/T = mean F_N holds exactly for the continuous model, so its error measures the integration.\n\n{inv}"
+    );
+    crate::util::atomic_write(&files.report_md, md.as_bytes()).map_err(io(&files.report_md))?;
+
+    let json = serde_json::json!({
+        "format": "tribo-doe/1",
+        "title": title,
+        "confidence": CONFIDENCE,
+        "runs": runs,
+        "points": points,
+        "failures": failures.iter().map(|(s, seed, e)| serde_json::json!({"scene": s, "seed": seed, "error": e})).collect::<Vec<_>>(),
+    });
+    crate::util::atomic_write_json(&files.doe_json, &json).map_err(io(&files.doe_json))?;
+    crate::util::atomic_write(&files.doe_csv, runs_csv(runs).as_bytes())
+        .map_err(io(&files.doe_csv))?;
+    Ok(files)
+}
+
+/// One CSV row per run, every number of [`RunRecord`] (SI units in the
+/// column names).
+pub fn runs_csv(runs: &[RunRecord]) -> String {
+    let mut s = String::from(
+        "scene,seed,n_particles,v_t_m_per_s,f_g_n,\
+         fn_mean_n,fn_std_n,fn_min_n,fn_q1_n,fn_median_n,fn_q3_n,fn_max_n,\
+         h0_mean_m,h0_std_m,h0_min_m,h0_max_m,\
+         h0dot_mean_m_per_s,h0dot_std_m_per_s,h0dot_min_m_per_s,h0dot_max_m_per_s,\
+         mean_fn_over_fg,momentum_relative_error,max_depth_m,processed_fraction,\
+         steps_accepted,extrapolated_evaluations,wall_time_s,library,run_dir\n",
+    );
+    let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:e}"));
+    for r in runs {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{},{:e},\"{}\",{}",
+            r.scene,
+            r.seed,
+            r.n_particles,
+            r.v_t_m_per_s,
+            r.f_g_n,
+            r.fn_n.mean,
+            r.fn_n.std,
+            r.fn_n.min,
+            r.fn_n.q1,
+            r.fn_n.median,
+            r.fn_n.q3,
+            r.fn_n.max,
+            r.h0_m.mean,
+            r.h0_m.std,
+            r.h0_m.min,
+            r.h0_m.max,
+            r.h0dot_m_per_s.mean,
+            r.h0dot_m_per_s.std,
+            r.h0dot_m_per_s.min,
+            r.h0dot_m_per_s.max,
+            r.mean_fn_over_fg,
+            r.momentum_relative_error,
+            opt(r.max_depth_m),
+            opt(r.processed_fraction),
+            r.steps_accepted,
+            r.extrapolated_evaluations,
+            r.wall_time_s,
+            r.library.replace('"', "'"),
+            r.run_dir
+        );
+    }
+    s
+}
+
+fn fmt_value(v: f64) -> String {
+    if v.fract() == 0.0 && v.abs() < 1e6 {
+        format!("{v:.0}")
+    } else {
+        format!("{v}")
+    }
+}
+
+fn plot_err(path: &Path) -> impl Fn(String) -> DoeError + '_ {
+    move |reason| DoeError::Plot {
+        path: path.to_owned(),
+        reason,
+    }
+}
+
+/// Violin + box plots of the three quantities over the levels of `f`.
+fn draw_factor_png(
+    path: &Path,
+    f: Factor,
+    levels: &[(f64, Vec<String>)],
+    pooled: &[Vec<RunSamples>],
+) -> Result<(), DoeError> {
+    use plotters::prelude::*;
+    super::plot::init_fonts();
+    let err = plot_err(path);
+    let root = BitMapBackend::new(path, (1500, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let panels = root.split_evenly((1, 3));
+    for (panel, (qname, qlabel, k, q)) in panels.iter().zip(QUANTITIES) {
+        let data: Vec<Vec<f64>> = pooled
+            .iter()
+            .map(|runs| runs.iter().flat_map(|s| q(s).iter().map(|v| v * k)).collect())
+            .collect();
+        let all: Vec<f64> = data.iter().flatten().copied().filter(|v| v.is_finite()).collect();
+        let (mut lo, mut hi) = all
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        if !(lo.is_finite() && hi.is_finite()) {
+            lo = 0.0;
+            hi = 1.0;
+        }
+        let pad = ((hi - lo) * 0.08).max(1e-9 * hi.abs().max(1.0));
+        let n = levels.len();
+        let names: Vec<String> = levels.iter().map(|(v, _)| fmt_value(*v)).collect();
+        let mut chart = ChartBuilder::on(panel)
+            .caption(
+                format!("{qname} vs {}", f.label()),
+                ("sans-serif", 20).into_font(),
+            )
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), (lo - pad)..(hi + pad))
+            .map_err(|e| err(e.to_string()))?;
+        chart
+            .configure_mesh()
+            .x_desc(f.label())
+            .y_desc(qlabel)
+            .x_labels(n)
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() {
+                    names[i as usize].clone()
+                } else {
+                    String::new()
+                }
+            })
+            .disable_x_mesh()
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        for (i, d) in data.iter().enumerate() {
+            let Some(s) = Summary::of(d) else { continue };
+            let x = i as f64;
+            let (pts, dens) = kde(d, 120);
+            let dmax = dens.iter().copied().fold(0.0, f64::max);
+            if dmax > 0.0 {
+                let w = 0.4 / dmax;
+                let mut poly: Vec<(f64, f64)> =
+                    pts.iter().zip(&dens).map(|(y, p)| (x - p * w, *y)).collect();
+                poly.extend(pts.iter().zip(&dens).rev().map(|(y, p)| (x + p * w, *y)));
+                chart
+                    .draw_series(std::iter::once(Polygon::new(poly, BLUE.mix(0.25))))
+                    .map_err(|e| err(e.to_string()))?;
+            }
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x - 0.08, s.q1), (x + 0.08, s.q3)],
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(|e| err(e.to_string()))?;
+            chart
+                .draw_series([
+                    PathElement::new(vec![(x - 0.08, s.median), (x + 0.08, s.median)], RED.stroke_width(2)),
+                    PathElement::new(vec![(x, s.min), (x, s.q1)], BLACK.stroke_width(1)),
+                    PathElement::new(vec![(x, s.q3), (x, s.max)], BLACK.stroke_width(1)),
+                    PathElement::new(vec![(x - 0.05, s.min), (x + 0.05, s.min)], BLACK.stroke_width(1)),
+                    PathElement::new(vec![(x - 0.05, s.max), (x + 0.05, s.max)], BLACK.stroke_width(1)),
+                ])
+                .map_err(|e| err(e.to_string()))?;
+            chart
+                .draw_series(std::iter::once(Circle::new((x, s.mean), 4, BLACK.filled())))
+                .map_err(|e| err(e.to_string()))?;
+        }
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+/// Max depth and processed area per test with t-interval error bars.
+fn draw_topography_png(path: &Path, points: &[PointSummary]) -> Result<(), DoeError> {
+    use plotters::prelude::*;
+    super::plot::init_fonts();
+    let err = plot_err(path);
+    let root = BitMapBackend::new(path, (1200, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let panels = root.split_evenly((1, 2));
+    type Pick = fn(&PointSummary) -> &Option<MeanInterval>;
+    let specs: [(&str, &str, f64, Pick); 2] = [
+        ("maximum imprint depth", "depth / µm", 1e6, |p| &p.max_depth_m),
+        ("processed area", "A_pro / A_tot / %", 100.0, |p| &p.processed_fraction),
+    ];
+    let names: Vec<String> = points.iter().map(|p| short_name(&p.scene)).collect();
+    for (panel, (title, ylabel, k, pick)) in panels.iter().zip(specs) {
+        let vals: Vec<Option<(f64, f64)>> = points
+            .iter()
+            .map(|p| {
+                pick(p).map(|m| {
+                    let hw = if m.half_width.is_finite() { m.half_width } else { 0.0 };
+                    (m.mean * k, hw * k)
+                })
+            })
+            .collect();
+        let hi = vals
+            .iter()
+            .flatten()
+            .map(|(m, h)| m + h)
+            .fold(0.0, f64::max)
+            .max(1e-12);
+        let n = points.len();
+        let mut chart = ChartBuilder::on(panel)
+            .caption(title, ("sans-serif", 20).into_font())
+            .margin(10)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), 0.0..hi * 1.1)
+            .map_err(|e| err(e.to_string()))?;
+        chart
+            .configure_mesh()
+            .y_desc(ylabel)
+            .x_labels(n.min(40))
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() {
+                    names[i as usize].clone()
+                } else {
+                    String::new()
+                }
+            })
+            .disable_x_mesh()
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        for (i, v) in vals.iter().enumerate() {
+            let Some((m, h)) = *v else { continue };
+            let x = i as f64;
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x - 0.3, 0.0), (x + 0.3, m)],
+                    BLUE.mix(0.4).filled(),
+                )))
+                .map_err(|e| err(e.to_string()))?;
+            chart
+                .draw_series([
+                    PathElement::new(vec![(x, m - h), (x, m + h)], BLACK.stroke_width(2)),
+                    PathElement::new(vec![(x - 0.1, m - h), (x + 0.1, m - h)], BLACK.stroke_width(2)),
+                    PathElement::new(vec![(x - 0.1, m + h), (x + 0.1, m + h)], BLACK.stroke_width(2)),
+                ])
+                .map_err(|e| err(e.to_string()))?;
+        }
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+/// "paper-test-07" → "07"; other names unchanged.
+fn short_name(s: &str) -> String {
+    s.strip_prefix("paper-test-").unwrap_or(s).to_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec(scene: &str, n: usize, v: f64, f: f64, seed: u64) -> RunRecord {
+        let s = Summary::of(&[1.0, 2.0]).unwrap();
+        RunRecord {
+            scene: scene.into(),
+            seed,
+            n_particles: n,
+            v_t_m_per_s: v,
+            f_g_n: f,
+            fn_n: s,
+            h0_m: s,
+            h0dot_m_per_s: s,
+            mean_fn_over_fg: 1.0,
+            momentum_relative_error: 0.0,
+            max_depth_m: Some(seed as f64),
+            processed_fraction: None,
+            steps_accepted: 1,
+            extrapolated_evaluations: 0,
+            wall_time_s: 0.0,
+            library: "x".into(),
+            run_dir: String::new(),
+        }
+    }
+
+    #[test]
+    fn ofat_levels_of_the_paper_design() {
+        let runs: Vec<RunRecord> = crate::scene::PAPER_TESTS
+            .iter()
+            .enumerate()
+            .map(|(i, &(n, v, f))| rec(&format!("t{}", i + 1), n, v, f, 1))
+            .collect();
+        let n = factor_levels(&runs, Factor::NParticles);
+        assert_eq!(
+            n.iter().map(|l| l.0).collect::<Vec<_>>(),
+            [10.0, 20.0, 30.0, 40.0, 50.0]
+        );
+        let v = factor_levels(&runs, Factor::VT);
+        assert_eq!(
+            v.iter().map(|l| l.0).collect::<Vec<_>>(),
+            [0.04, 0.08, 0.12, 0.16, 0.20]
+        );
+        assert_eq!(v[2].1, ["t2"]);
+        let f = factor_levels(&runs, Factor::FG);
+        assert_eq!(
+            f.iter().map(|l| l.0).collect::<Vec<_>>(),
+            [100.0, 200.0, 300.0, 400.0, 500.0]
+        );
+    }
+
+    #[test]
+    fn point_summary_interval_across_seeds() {
+        let runs = vec![rec("a", 10, 0.1, 100.0, 1), rec("a", 10, 0.1, 100.0, 3)];
+        let p = point_summaries(&runs);
+        assert_eq!(p.len(), 1);
+        let m = p[0].max_depth_m.unwrap();
+        assert_eq!(m.mean, 2.0);
+        // s = √2, t(0.975, 1) = 12.706: half width = 12.706·√2/√2.
+        assert!((m.half_width - 12.7062).abs() < 1e-3);
+        assert!(p[0].processed_fraction.is_none());
+    }
+}

@@ -1,0 +1,429 @@
+//! A whole scene end to end: particle → curve library → dynamics →
+//! topography → files. Only what the scene's effects call for is computed:
+//! without `topography` no grid is allocated and no tracks are stamped;
+//! without `plots` no PNG is drawn; without `particle_histories` no
+//! per-particle history file is written (the histories are still recorded
+//! in memory when `topography` needs them as tracks).
+//!
+//! Files in the output folder:
+//! * `scene.toml`: the resolved scene (every key);
+//! * `timeseries.csv`, `summary.json` (dynamics, format of
+//!   [`crate::dynamics::output`]); `particles.npy` + `particles.json` with
+//!   `particle_histories`; `timeseries.png` with `plots`;
+//! * with `topography`: `depth.npy`, `depth.vti`, `topography.json`, and
+//!   `depth.png` with `plots`;
+//! * `scene-summary.json`: the scene, the effects that ran, the library
+//!   (labelled analytic where it is), the headline numbers and every file.
+
+use super::resolve::{self, ResolveError, ResolvedLibrary};
+use super::{Effect, Scene};
+use crate::curves::eval::CurveTable;
+use crate::dynamics::output::{self, RunProvenance};
+use crate::dynamics::{DynamicsError, SimResult};
+use crate::report::doe::{RunRecord, RunSamples};
+use crate::report::stats::Summary;
+use crate::topography::{DepthMap, TopographyError};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Errors of a scene run (each names the stage).
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// Particle or library resolution.
+    #[error(transparent)]
+    Resolve(#[from] ResolveError),
+    /// The library cannot be turned into an evaluation table.
+    #[error("scene {scene}: curve library {label}: {source}")]
+    Table {
+        /// Scene name.
+        scene: String,
+        /// Library label.
+        label: String,
+        /// The cause.
+        source: crate::curves::CurveError,
+    },
+    /// The dynamics failed.
+    #[error("scene {scene}: dynamics: {source}")]
+    Dynamics {
+        /// Scene name.
+        scene: String,
+        /// The cause.
+        source: DynamicsError,
+    },
+    /// The topography failed.
+    #[error("scene {scene}: topography: {source}")]
+    Topography {
+        /// Scene name.
+        scene: String,
+        /// The cause.
+        source: TopographyError,
+    },
+    /// An FE command started by `--run-fe` failed.
+    #[error("scene {scene}: `{command}` failed: {reason}")]
+    FeCommand {
+        /// Scene name.
+        scene: String,
+        /// The command line.
+        command: String,
+        /// Exit status or spawn error.
+        reason: String,
+    },
+    /// Writing a file failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+/// How to run a scene.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Project root: relative paths of the scene (mesh, library) and the FE
+    /// folders (`solver_decks/`, `results/`) are relative to it.
+    pub root: PathBuf,
+    /// When the FE library is missing, run `fe-prepare` and `fe-run` with
+    /// this executable (the `tribo` binary) instead of failing.
+    pub run_fe_with: Option<PathBuf>,
+    /// FE jobs at a time (in the printed or executed `fe-run`).
+    pub fe_jobs: usize,
+    /// Caller description recorded in the provenance.
+    pub command: String,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            root: PathBuf::from("."),
+            run_fe_with: None,
+            fe_jobs: 2,
+            command: "tribo".into(),
+        }
+    }
+}
+
+/// Everything a scene run produced.
+#[derive(Debug)]
+pub struct SceneRun {
+    /// The scene as run.
+    pub scene: Scene,
+    /// Label of the curve library (says `analytic (NOT FE)` where it is).
+    pub library_label: String,
+    /// Whether the library is analytic (not FE).
+    pub library_analytic: bool,
+    /// The dynamics result.
+    pub sim: SimResult,
+    /// The depth map (None without the `topography` effect).
+    pub depth: Option<DepthMap>,
+    /// Stamping wall time, s (0 without topography).
+    pub topography_wall_time_s: f64,
+    /// Names of the effects that ran.
+    pub effects_ran: Vec<String>,
+    /// Every file written.
+    pub files: Vec<PathBuf>,
+    /// Wall time of the whole run, s.
+    pub wall_time_s: f64,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> PipelineError + '_ {
+    move |source| PipelineError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// Resolves the library; with `opts.run_fe_with` a missing FE library is
+/// computed first by running the printed commands (cached jobs are reused
+/// by `fe-run`).
+pub fn resolve_library(
+    scene: &Scene,
+    particle: &crate::particle::Particle,
+    opts: &RunOptions,
+) -> Result<ResolvedLibrary, PipelineError> {
+    match resolve::library(scene, particle, &opts.root, opts.fe_jobs) {
+        Err(ResolveError::FeMissing { commands, .. }) if opts.run_fe_with.is_some() => {
+            let exe = opts.run_fe_with.as_ref().map(PathBuf::as_path).unwrap_or(Path::new("tribo"));
+            for args in [&commands.prepare, &commands.run] {
+                let line = format!("tribo {}", args.join(" "));
+                eprintln!("running {line}");
+                let status = std::process::Command::new(exe)
+                    .args(args)
+                    .current_dir(&opts.root)
+                    .status()
+                    .map_err(|e| PipelineError::FeCommand {
+                        scene: scene.name.clone(),
+                        command: line.clone(),
+                        reason: e.to_string(),
+                    })?;
+                if !status.success() {
+                    return Err(PipelineError::FeCommand {
+                        scene: scene.name.clone(),
+                        command: line,
+                        reason: status.to_string(),
+                    });
+                }
+            }
+            Ok(resolve::library(scene, particle, &opts.root, opts.fe_jobs)?)
+        }
+        other => Ok(other?),
+    }
+}
+
+/// Runs `scene` and writes its files into `out_dir` (module docs).
+pub fn run_scene(scene: &Scene, out_dir: &Path, opts: &RunOptions) -> Result<SceneRun, PipelineError> {
+    let wall = Instant::now();
+    let name = scene.name.clone();
+    let fx = &scene.effects;
+    std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
+    let mut files = Vec::new();
+    let p = out_dir.join("scene.toml");
+    crate::util::atomic_write(&p, scene.to_toml_string().as_bytes()).map_err(io_err(&p))?;
+    files.push(p);
+
+    let (particle, warnings) = resolve::particle(scene)?;
+    for w in &warnings {
+        eprintln!("warning: scene {name}: particle: {w}");
+    }
+    let lib = resolve_library(scene, &particle, opts)?;
+    let table = CurveTable::new(&lib.library, &lib.label).map_err(|source| PipelineError::Table {
+        scene: name.clone(),
+        label: lib.label.clone(),
+        source,
+    })?;
+    let cfg = scene.sim_config();
+    let sim = crate::dynamics::simulate(&cfg, &table).map_err(|source| PipelineError::Dynamics {
+        scene: name.clone(),
+        source,
+    })?;
+
+    let lib_bytes = match &lib.path {
+        Some(p) => std::fs::read(p).unwrap_or_default(),
+        None => serde_json::to_vec(&lib.library).unwrap_or_default(),
+    };
+    let provenance = RunProvenance {
+        library: lib.label.clone(),
+        library_sha256: crate::util::sha256_hex(&lib_bytes),
+        library_source: lib.library.provenance.source.clone(),
+        library_description: lib.library.provenance.description.clone(),
+        seed: scene.seed,
+        tribo_version: env!("CARGO_PKG_VERSION").into(),
+        command: opts.command.clone(),
+    };
+    let dyn_summary = write_dynamics(&sim, out_dir, provenance, scene, &mut files)?;
+
+    let mut depth = None;
+    let mut topo_wall = 0.0;
+    if fx.contains(Effect::Topography) {
+        let t0 = Instant::now();
+        let t_settle = scene.operating.settle_travel_m / scene.operating.v_t_m_per_s;
+        let tracks: Vec<_> = output::tracks(&sim)
+            .into_iter()
+            .filter(|s| s.t_s >= t_settle)
+            .collect();
+        let topo_err = |source| PipelineError::Topography {
+            scene: name.clone(),
+            source,
+        };
+        let map = crate::topography::stamp_tracks(
+            &scene.topography_config(),
+            &particle.vertices_body_m,
+            &tracks,
+        )
+        .map_err(topo_err)?;
+        topo_wall = t0.elapsed().as_secs_f64();
+        for (file, w) in [
+            ("depth.npy", DepthMap::write_npy as fn(&DepthMap, &Path) -> Result<(), TopographyError>),
+            ("depth.vti", DepthMap::write_vti),
+            ("topography.json", DepthMap::write_summary_json),
+        ] {
+            let p = out_dir.join(file);
+            w(&map, &p).map_err(topo_err)?;
+            files.push(p);
+        }
+        if fx.contains(Effect::Plots) {
+            let p = out_dir.join("depth.png");
+            map.write_png(&p, &format!("{name}: imprint depth"))
+                .map_err(topo_err)?;
+            files.push(p);
+        }
+        depth = Some(map);
+    }
+
+    let mut effects_ran = fx.names();
+    if fx.contains(Effect::Topography) && !fx.contains(Effect::ParticleHistories) {
+        effects_ran.push("particle_histories (in memory only, as topography tracks)".into());
+    }
+    let p = out_dir.join("scene-summary.json");
+    files.push(p.clone());
+    let run = SceneRun {
+        scene: scene.clone(),
+        library_label: lib.label.clone(),
+        library_analytic: lib.analytic,
+        sim,
+        depth,
+        topography_wall_time_s: topo_wall,
+        effects_ran,
+        files,
+        wall_time_s: wall.elapsed().as_secs_f64(),
+    };
+    let not_run: Vec<&str> = Effect::ALL
+        .iter()
+        .filter(|e| !fx.contains(**e))
+        .map(|e| e.name())
+        .collect();
+    let summary = serde_json::json!({
+        "format": "tribo-scene-run/1",
+        "scene": scene.to_json(),
+        "effects_ran": run.effects_ran,
+        "effects_not_run": not_run,
+        "library": {
+            "label": run.library_label,
+            "analytic": run.library_analytic,
+            "source": lib.library.provenance.source,
+            "description": lib.library.provenance.description,
+            "particle": particle.name,
+            "particle_hash": particle.hash,
+        },
+        "dynamics": {
+            "mean_fn_n": dyn_summary.fn_n.mean,
+            "mean_fn_over_fg_samples": dyn_summary.mean_fn_over_fg_samples,
+            "mean_fn_over_fg_quadrature": dyn_summary.mean_fn_over_fg_quadrature,
+            "mean_h0_m": dyn_summary.h0_m.mean,
+            "mean_h0dot_m_per_s": dyn_summary.h0dot_m_per_s.mean,
+            "momentum_check_window": dyn_summary.momentum_check_window,
+            "steps_accepted": dyn_summary.counters.steps_accepted,
+            "extrapolated_evaluations": dyn_summary.counters.extrapolated_evaluations,
+            "wall_time_s": dyn_summary.wall_time_s,
+        },
+        "topography": run.depth.as_ref().map(|m| serde_json::json!({
+            "max_depth_m": m.max_depth_m(),
+            "processed_fraction": m.processed_fraction(),
+            "nx": m.nx, "ny": m.ny, "dx_m": m.dx_m, "dy_m": m.dy_m,
+            "wall_time_s": run.topography_wall_time_s,
+        })),
+        "files": run.files.iter().map(|f| f.file_name().unwrap_or_default().to_string_lossy().into_owned()).collect::<Vec<_>>(),
+        "wall_time_s": run.wall_time_s,
+    });
+    crate::util::atomic_write_json(&p, &summary).map_err(io_err(&p))?;
+    Ok(run)
+}
+
+/// Writes the dynamics outputs of the scene: always `timeseries.csv` and
+/// `summary.json`; `particles.npy`/`.json` only with `particle_histories`;
+/// `timeseries.png` only with `plots`. (A wrapper around the public pieces
+/// of [`crate::dynamics::output`], whose `write_outputs` always plots.)
+fn write_dynamics(
+    sim: &SimResult,
+    dir: &Path,
+    provenance: RunProvenance,
+    scene: &Scene,
+    files: &mut Vec<PathBuf>,
+) -> Result<output::Summary, PipelineError> {
+    let fx = &scene.effects;
+    let ts = &sim.timeseries;
+    let mut csv = String::with_capacity(ts.t_s.len() * 80);
+    csv.push_str("t_s,h0_m,h0dot_m_per_s,fn_n,n_loaded\n");
+    for i in 0..ts.t_s.len() {
+        csv.push_str(&format!(
+            "{:.9e},{:.12e},{:.9e},{:.9e},{}\n",
+            ts.t_s[i], ts.h0_m[i], ts.h0dot_m_per_s[i], ts.fn_n[i], ts.n_loaded[i]
+        ));
+    }
+    let p = dir.join("timeseries.csv");
+    crate::util::atomic_write(&p, csv.as_bytes()).map_err(io_err(&p))?;
+    files.push(p);
+    if fx.contains(Effect::ParticleHistories) {
+        let nc = output::HISTORY_COLUMNS.len();
+        let mut data = Vec::with_capacity(sim.histories.len() * nc);
+        for s in &sim.histories {
+            data.extend_from_slice(&[s.t_s, s.particle as f64, s.x_m, s.y_m]);
+            data.extend_from_slice(&s.r_body);
+            for i in 0..3 {
+                for j in 0..3 {
+                    data.push(s.rot_body_to_world[(i, j)]);
+                }
+            }
+            data.extend_from_slice(&[s.lambda, s.f_n, s.f_load_n, s.dz2_m]);
+        }
+        let p = dir.join("particles.npy");
+        crate::util::atomic_write(&p, &output::npy_bytes(&data, sim.histories.len(), nc))
+            .map_err(io_err(&p))?;
+        files.push(p);
+        let p = dir.join("particles.json");
+        let meta = serde_json::json!({
+            "format": "tribo-particle-histories/1",
+            "file": "particles.npy",
+            "layout": "long format, time-major: one row per (output time, particle)",
+            "columns": output::HISTORY_COLUMNS,
+            "units": "SI (s, m, N); R = rotation body -> world, row-major; r = R^T e_z (body frame)",
+            "n_particles": sim.config.n_particles,
+            "n_rows": sim.histories.len(),
+            "load_in_python": "np.load('particles.npy')",
+        });
+        crate::util::atomic_write_json(&p, &meta).map_err(io_err(&p))?;
+        files.push(p);
+    }
+    let s = output::summary(sim, provenance);
+    let p = dir.join("summary.json");
+    crate::util::atomic_write_json(&p, &s).map_err(io_err(&p))?;
+    files.push(p);
+    if fx.contains(Effect::Plots) {
+        let p = dir.join("timeseries.png");
+        output::plot_timeseries(sim, &p).map_err(|source| PipelineError::Dynamics {
+            scene: scene.name.clone(),
+            source,
+        })?;
+        files.push(p);
+    }
+    Ok(s)
+}
+
+impl SceneRun {
+    /// The DOE record and plot samples of this run; `run_dir` is the run's
+    /// folder relative to the DOE folder.
+    pub fn doe_record(&self, run_dir: &str) -> (RunRecord, RunSamples) {
+        let ts = &self.sim.timeseries;
+        let i0 = self.sim.stats_start_index.min(ts.t_s.len());
+        let nan = Summary {
+            n: 0,
+            mean: f64::NAN,
+            std: f64::NAN,
+            min: f64::NAN,
+            q1: f64::NAN,
+            median: f64::NAN,
+            q3: f64::NAN,
+            max: f64::NAN,
+        };
+        let fn_n = Summary::of(&ts.fn_n[i0..]).unwrap_or(nan);
+        let h0 = Summary::of(&ts.h0_m[i0..]).unwrap_or(nan);
+        let h0dot = Summary::of(&ts.h0dot_m_per_s[i0..]).unwrap_or(nan);
+        let o = &self.scene.operating;
+        let rec = RunRecord {
+            scene: self.scene.name.clone(),
+            seed: self.scene.seed,
+            n_particles: o.n_particles,
+            v_t_m_per_s: o.v_t_m_per_s,
+            f_g_n: o.f_g_n,
+            fn_n,
+            h0_m: h0,
+            h0dot_m_per_s: h0dot,
+            mean_fn_over_fg: fn_n.mean / o.f_g_n,
+            momentum_relative_error: self.sim.momentum_window.relative_error,
+            max_depth_m: self.depth.as_ref().map(|d| d.max_depth_m()),
+            processed_fraction: self.depth.as_ref().map(|d| d.processed_fraction()),
+            steps_accepted: self.sim.counters.steps_accepted,
+            extrapolated_evaluations: self.sim.counters.extrapolated_evaluations,
+            wall_time_s: self.wall_time_s,
+            library: self.library_label.clone(),
+            run_dir: run_dir.to_owned(),
+        };
+        let samples = RunSamples {
+            fn_n: RunSamples::thin(&ts.fn_n[i0..]),
+            h0_m: RunSamples::thin(&ts.h0_m[i0..]),
+            h0dot_m_per_s: RunSamples::thin(&ts.h0dot_m_per_s[i0..]),
+        };
+        (rec, samples)
+    }
+}

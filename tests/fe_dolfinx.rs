@@ -1,0 +1,348 @@
+//! The dolfinx backend through the `Backend` trait, as the pipeline runs it
+//! (SPEC §1.2): mesh route (gmsh → meshio via pyo3 → XDMF), the rendered
+//! deck, error behaviour, and the reference problems (Hertz for an elastic
+//! block, Tabor's fully plastic pressure for copper, steel stiffer than
+//! copper, a failed step reported as a result).
+//!
+//! The fast tests run by default. The solver runs are `#[ignore]` and
+//! serialised (one solver process at a time on this 2-core machine):
+//! `cargo test --release --test fe_dolfinx -- --ignored --test-threads=1`
+
+use std::process::Command;
+use std::sync::Mutex;
+use tribo::fe::backend::dolfinx::{Dolfinx, DECK_FILE, MSH_FILE, XDMF_FILE, XDMF_H5_FILE};
+use tribo::fe::backend::{
+    run_job_blocking, Backend, BackendError, JobInput, JobOutput, JobStatus, StopReason,
+};
+use tribo::fe::job::{Control, HeightField, Material, MeshSpec};
+use tribo::fe::meshio::{msh_to_xdmf, MeshioError};
+use tribo::fe::sphere::{hertz_force_eq, sphere_height_field, tabor_pressure_ratio};
+
+static SOLVER: Mutex<()> = Mutex::new(());
+
+const R_M: f64 = 1e-3;
+
+fn control(depth_max_m: f64, n_steps: usize) -> Control {
+    Control {
+        force_target_n: 5000.0,
+        depth_max_m,
+        n_steps,
+        penalty_factor: 10.0,
+        newton_rtol: 1e-6,
+        max_newton_its: 30,
+        max_cutbacks: 6,
+    }
+}
+
+fn job(
+    material: Material,
+    mesh: MeshSpec,
+    control: Control,
+    hf: HeightField,
+    label: &str,
+) -> JobInput {
+    JobInput {
+        material,
+        mesh,
+        control,
+        height_field: hf,
+        label: label.into(),
+    }
+}
+
+fn run(j: &JobInput) -> JobOutput {
+    let _guard = SOLVER.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("tribo-dx-{}-", j.label))
+        .tempdir()
+        .unwrap();
+    let out = run_job_blocking(&Dolfinx::default(), j, dir.path())
+        .unwrap_or_else(|e| panic!("job {} did not run: {e}", j.label));
+    eprintln!(
+        "{}: {} DOFs, {} steps, wall {:.1} s, cpu {:.1} s, timings {}",
+        j.label,
+        out.dofs,
+        out.steps.len(),
+        out.solver_wall_s,
+        out.solver_cpu_s,
+        out.timings
+    );
+    for s in &out.steps {
+        eprintln!(
+            "  d = {:.5} mm  F = {:9.3} N  A = {:.5} mm²  its {}  cuts {}",
+            s.depth_m * 1e3,
+            s.force_n,
+            s.area_m2 * 1e6,
+            s.newton_its,
+            s.cutbacks
+        );
+    }
+    out
+}
+
+fn block(half_width_m: f64, h0_m: f64, grading: f64, h_max_m: f64) -> MeshSpec {
+    MeshSpec {
+        half_width_m,
+        depth_m: half_width_m,
+        h_fine_m: h0_m,
+        grading,
+        h_max_m,
+    }
+}
+
+fn coarse_job() -> JobInput {
+    job(
+        Material::copper(),
+        block(1e-3, 1e-4, 0.5, 5e-4),
+        control(1e-5, 2),
+        sphere_height_field(R_M, 0.4e-3, 41),
+        "coarse",
+    )
+}
+
+#[test]
+fn backend_reports_dolfinx_meshio_and_gmsh_versions() {
+    let v = Dolfinx::default()
+        .version()
+        .expect("dolfinx, meshio and gmsh installed");
+    assert!(v.contains("dolfinx 0.5."), "{v}");
+    assert!(v.contains("meshio 5."), "{v}");
+    assert!(v.contains("gmsh 4."), "{v}");
+}
+
+/// write_job meshes the block, converts it to XDMF (tetrahedra of the
+/// whole block, nothing else) and returns only the solver command; the
+/// rendered deck is valid Python.
+#[test]
+fn write_job_meshes_converts_and_returns_the_solver_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let j = coarse_job();
+    let cmds = Dolfinx::default()
+        .write_job(&j, dir.path())
+        .expect("write_job");
+    assert_eq!(cmds.len(), 1);
+    let c = &cmds[0];
+    assert_eq!(c.get_program(), "/usr/bin/python3");
+    assert_eq!(c.get_args().collect::<Vec<_>>(), vec![DECK_FILE]);
+    assert_eq!(c.get_current_dir(), Some(dir.path()));
+    assert!(c
+        .get_envs()
+        .any(|(k, v)| k == "OPENBLAS_NUM_THREADS" && v == Some("1".as_ref())));
+    for f in [
+        MSH_FILE,
+        XDMF_FILE,
+        XDMF_H5_FILE,
+        DECK_FILE,
+        "block.geo",
+        "heightfield.txt",
+    ] {
+        assert!(dir.path().join(f).is_file(), "{f} missing");
+    }
+    let ok = Command::new("/usr/bin/python3")
+        .args(["-m", "py_compile", DECK_FILE])
+        .current_dir(dir.path())
+        .status()
+        .unwrap();
+    assert!(ok.success(), "rendered deck does not compile");
+
+    // the converted mesh is the block [-1, 1]² × [-1, 0] mm, tetrahedra only
+    let info = msh_to_xdmf(&dir.path().join(MSH_FILE), &dir.path().join("again.xdmf")).unwrap();
+    assert!(
+        (info.volume - 4.0).abs() < 1e-9,
+        "volume {} mm³",
+        info.volume
+    );
+    assert_eq!(info.bbox_min, [-1.0, -1.0, -1.0]);
+    assert_eq!(info.bbox_max, [1.0, 1.0, 0.0]);
+    assert!(info.min_tet_volume > 0.0);
+    assert!(info.n_tetrahedra > 100);
+    assert!(info
+        .dropped_cells
+        .iter()
+        .any(|(t, n)| t == "triangle" && *n > 0));
+    // the XDMF names the tetrahedra and as many nodes as were kept
+    let x = std::fs::read_to_string(dir.path().join("again.xdmf")).unwrap();
+    assert!(x.contains("Tetrahedron"), "{x}");
+    assert!(
+        x.contains(&format!("NumberOfElements=\"{}\"", info.n_tetrahedra)),
+        "{x}"
+    );
+    assert!(x.contains(&format!("{} 3", info.n_points)), "{x}");
+}
+
+#[test]
+fn meshio_errors_name_the_file_and_the_remedy() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("not_a_mesh.msh");
+    std::fs::write(&bad, "this is not gmsh\n").unwrap();
+    let e = msh_to_xdmf(&bad, &dir.path().join("o.xdmf")).unwrap_err();
+    assert!(matches!(e, MeshioError::Read { .. }), "{e}");
+    assert!(e.to_string().contains("not_a_mesh.msh"), "{e}");
+
+    // a surface mesh (gmsh -2) has no tetrahedra
+    let geo = dir.path().join("sq.geo");
+    std::fs::write(
+        &geo,
+        "Point(1)={0,0,0,0.5};Point(2)={1,0,0,0.5};Point(3)={1,1,0,0.5};Point(4)={0,1,0,0.5};\n\
+         Line(1)={1,2};Line(2)={2,3};Line(3)={3,4};Line(4)={4,1};Curve Loop(1)={1,2,3,4};Plane Surface(1)={1};\n",
+    )
+    .unwrap();
+    let st = Command::new("gmsh")
+        .args([
+            "-2", "-format", "msh22", "sq.geo", "-o", "sq.msh", "-v", "0",
+        ])
+        .current_dir(dir.path())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let e = msh_to_xdmf(&dir.path().join("sq.msh"), &dir.path().join("o.xdmf")).unwrap_err();
+    match &e {
+        MeshioError::NoTetrahedra { found, .. } => {
+            assert!(found.iter().any(|t| t == "triangle"), "{e}")
+        }
+        other => panic!("expected NoTetrahedra, got {other}"),
+    }
+    assert!(e.to_string().contains("gmsh -3"), "{e}");
+}
+
+#[test]
+fn invalid_jobs_are_refused_before_meshing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut j = coarse_job();
+    j.mesh.h_fine_m = -1.0;
+    let e = Dolfinx::default().write_job(&j, dir.path()).unwrap_err();
+    assert!(matches!(e, BackendError::InvalidJob { .. }), "{e}");
+    assert!(!dir.path().join(MSH_FILE).exists());
+}
+
+#[test]
+fn a_missing_gmsh_names_the_install_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = Dolfinx {
+        gmsh_program: "/nonexistent/gmsh".into(),
+        ..Dolfinx::default()
+    };
+    let e = b.write_job(&coarse_job(), dir.path()).unwrap_err();
+    assert!(matches!(e, BackendError::MissingProgram { .. }), "{e}");
+    assert!(e.to_string().contains("apt-get install"), "{e}");
+}
+
+/// A step that cannot converge (one Newton iteration, no halvings) is a
+/// result with status `failed`, not an error, and names the depth.
+#[test]
+#[ignore] // runs the solver (~10 s): cargo test --release --test fe_dolfinx -- --ignored --test-threads=1
+fn a_step_that_cannot_converge_is_reported_as_failed() {
+    let mut j = coarse_job();
+    j.control.max_newton_its = 1;
+    j.control.max_cutbacks = 0;
+    j.label = "fail".into();
+    let out = run(&j);
+    match &out.status {
+        JobStatus::Failed { reason } => assert!(reason.contains("d = "), "{reason}"),
+        s => panic!("expected a failed job, got {s:?}"),
+    }
+    assert!(out.steps.is_empty());
+    assert!(out.dofs > 0 && out.solver_wall_s > 0.0);
+}
+
+/// Elastic rigid sphere R = 1 mm to d = 0.01 mm (a = 0.1 mm ≈ 7 h0, block
+/// 30 a): Hertz within 5 % where the contact spans ≥ 4 elements.
+#[test]
+#[ignore] // runs the solver (~1 min): cargo test --release --test fe_dolfinx -- --ignored --test-threads=1
+fn elastic_sphere_follows_hertz() {
+    let (e, nu) = (110e9, 0.3);
+    let out = run(&job(
+        Material::Elastic { e_pa: e, nu },
+        block(3e-3, 1.5e-5, 0.35, 5e-4),
+        control(1e-5, 3),
+        sphere_height_field(R_M, 0.3e-3, 121),
+        "hertz",
+    ));
+    assert_eq!(
+        out.status,
+        JobStatus::Completed {
+            reason: StopReason::DepthLimit
+        }
+    );
+    assert_eq!(out.steps.len(), 3);
+    for s in &out.steps {
+        let a = (R_M * s.depth_m).sqrt();
+        let err = s.force_n / hertz_force_eq(e, nu, R_M, s.depth_m) - 1.0;
+        eprintln!(
+            "Hertz: d = {:.2e} m, a/h0 = {:.1}, F/F_H − 1 = {err:+.4}",
+            s.depth_m,
+            a / 1.5e-5
+        );
+        if a >= 4.0 * 1.5e-5 {
+            assert!(err.abs() < 0.05, "Hertz error {err} at d = {}", s.depth_m);
+        }
+        // elastic: every step is one linear solve plus the contact active set
+        assert!(s.newton_its <= 12, "{} iterations", s.newton_its);
+    }
+}
+
+/// Copper (perfect plasticity) to d = 0.1 R: mean pressure F/(2πRd) of
+/// 2.6–3.6 σ0 at d ≥ 0.05 R and a monotone curve; steel (Johnson–Cook) at
+/// least 1.5× stiffer at every depth.
+#[test]
+#[ignore] // runs the solver (~3 min): cargo test --release --test fe_dolfinx -- --ignored --test-threads=1
+fn copper_sphere_reaches_the_fully_plastic_pressure_and_steel_is_stiffer() {
+    let mesh = block(2.5e-3, 4e-5, 0.45, 6e-4);
+    let hf = sphere_height_field(R_M, 0.6e-3, 121);
+    let cu = run(&job(
+        Material::copper(),
+        mesh,
+        control(1e-4, 5),
+        hf.clone(),
+        "cu-sphere",
+    ));
+    assert!(
+        matches!(cu.status, JobStatus::Completed { .. }),
+        "{:?}",
+        cu.status
+    );
+    let mut last_f = 0.0;
+    for s in &cu.steps {
+        assert!(
+            s.force_n > last_f,
+            "force not increasing at d = {}",
+            s.depth_m
+        );
+        last_f = s.force_n;
+        let ratio = tabor_pressure_ratio(s.force_n, R_M, s.depth_m, 314e6);
+        eprintln!(
+            "copper: d/R = {:.3}, F/(2πRd σ0) = {ratio:.3}",
+            s.depth_m / R_M
+        );
+        if s.depth_m >= 0.05 * R_M - 1e-12 {
+            assert!(
+                (2.6..=3.6).contains(&ratio),
+                "F/(2πRd σ0) = {ratio} at d = {}",
+                s.depth_m
+            );
+        }
+    }
+    let st = run(&job(
+        Material::steel_16mncr5(),
+        mesh,
+        control(1e-4, 5),
+        hf,
+        "st-sphere",
+    ));
+    assert!(
+        matches!(st.status, JobStatus::Completed { .. }),
+        "{:?}",
+        st.status
+    );
+    assert_eq!(st.steps.len(), cu.steps.len());
+    for (c, s) in cu.steps.iter().zip(&st.steps) {
+        assert!((c.depth_m - s.depth_m).abs() < 1e-12);
+        assert!(
+            s.force_n > 1.5 * c.force_n,
+            "steel {} N vs copper {} N at d = {}",
+            s.force_n,
+            c.force_n,
+            c.depth_m
+        );
+    }
+}

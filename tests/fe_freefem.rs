@@ -1,0 +1,295 @@
+//! Reference problems for the FreeFEM backend, run through the `Backend`
+//! trait exactly as the pipeline runs them (SPEC §1.2): Hertz for an
+//! elastic block, Tabor's fully plastic mean pressure for copper, steel
+//! stiffer than copper, a flat punch with sharp edges.
+//!
+//! The solver runs are serialised (one FreeFEM process at a time, the
+//! machine has two cores shared with other work); each test takes
+//! 10–60 s. Run: `cargo test --release --test fe_freefem -- --test-threads=1`
+
+use std::sync::Mutex;
+use tribo::fe::backend::freefem::FreeFem;
+use tribo::fe::backend::{run_job_blocking, Backend, JobInput, JobOutput, JobStatus, StopReason};
+use tribo::fe::job::{Control, HeightField, Material, MeshSpec};
+use tribo::fe::sphere::{
+    flat_punch_height_field, hertz_force_eq, log_cubic_fit_force, sphere_height_field,
+    tabor_pressure_ratio,
+};
+
+static SOLVER: Mutex<()> = Mutex::new(());
+
+const R_M: f64 = 1e-3;
+
+fn control(depth_max_m: f64, n_steps: usize) -> Control {
+    Control {
+        force_target_n: 5000.0,
+        depth_max_m,
+        n_steps,
+        penalty_factor: 10.0,
+        newton_rtol: 1e-6,
+        max_newton_its: 30,
+        max_cutbacks: 6,
+    }
+}
+
+fn run(
+    material: Material,
+    mesh: MeshSpec,
+    control: Control,
+    hf: HeightField,
+    label: &str,
+) -> JobOutput {
+    let _guard = SOLVER.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("tribo-ff-{label}-"))
+        .tempdir()
+        .unwrap();
+    let job = JobInput {
+        material,
+        mesh,
+        control,
+        height_field: hf,
+        label: label.into(),
+    };
+    let out = run_job_blocking(&FreeFem::default(), &job, dir.path())
+        .unwrap_or_else(|e| panic!("job {label} did not run: {e}"));
+    eprintln!(
+        "{label}: {} DOFs, {} steps, wall {:.1} s, cpu {:.1} s, timings {}",
+        out.dofs,
+        out.steps.len(),
+        out.solver_wall_s,
+        out.solver_cpu_s,
+        out.timings
+    );
+    for s in &out.steps {
+        eprintln!(
+            "  d = {:.5} mm  F = {:9.3} N  A = {:.5} mm²  its {}  cuts {}",
+            s.depth_m * 1e3,
+            s.force_n,
+            s.area_m2 * 1e6,
+            s.newton_its,
+            s.cutbacks
+        );
+    }
+    out
+}
+
+/// A block for the sphere at depths up to ~0.1 R: graded from h0.
+fn sphere_mesh(h0_m: f64, grading: f64, half_width_m: f64, h_max_m: f64) -> MeshSpec {
+    MeshSpec {
+        half_width_m,
+        depth_m: half_width_m,
+        h_fine_m: h0_m,
+        grading,
+        h_max_m,
+    }
+}
+
+#[test]
+fn backend_reports_its_version() {
+    let v = FreeFem::default()
+        .version()
+        .expect("FreeFEM and gmsh installed");
+    assert!(v.contains("FreeFem++ 4."), "{v}");
+    assert!(v.contains("gmsh 4."), "{v}");
+}
+
+/// Elastic rigid sphere R = 1 mm to d = 0.01 mm (a = 0.1 mm ≈ 7 h0, block
+/// 30 a): Hertz within 5 % where the contact spans ≥ 4 elements.
+#[test]
+fn elastic_sphere_follows_hertz() {
+    let m = Material::Elastic {
+        e_pa: 110e9,
+        nu: 0.3,
+    };
+    let out = run(
+        m,
+        sphere_mesh(1.5e-5, 0.35, 3e-3, 5e-4),
+        control(1e-5, 3),
+        sphere_height_field(R_M, 0.3e-3, 121),
+        "hertz",
+    );
+    assert_eq!(
+        out.status,
+        JobStatus::Completed {
+            reason: StopReason::DepthLimit
+        }
+    );
+    assert_eq!(out.steps.len(), 3);
+    for s in &out.steps {
+        let a = (R_M * s.depth_m).sqrt();
+        let f_h = hertz_force_eq(110e9, 0.3, R_M, s.depth_m);
+        let err = s.force_n / f_h - 1.0;
+        eprintln!(
+            "Hertz: d = {:.2e} m, a/h0 = {:.1}, F/F_H − 1 = {err:+.4}",
+            s.depth_m,
+            a / 1.5e-5
+        );
+        if a >= 4.0 * 1.5e-5 {
+            assert!(err.abs() < 0.05, "Hertz error {err} at d = {}", s.depth_m);
+        }
+    }
+}
+
+/// Copper (perfect plasticity) to d = 0.1 R: mean pressure F/(2πRd) of
+/// 2.6–3.6 σ0 at d ≥ 0.05 R, and a monotone curve.
+#[test]
+fn copper_sphere_reaches_the_fully_plastic_pressure_and_steel_is_stiffer() {
+    let mesh = sphere_mesh(4e-5, 0.45, 2.5e-3, 6e-4);
+    let hf = sphere_height_field(R_M, 0.6e-3, 121);
+    let cu = run(
+        Material::copper(),
+        mesh,
+        control(1e-4, 5),
+        hf.clone(),
+        "cu-sphere",
+    );
+    assert!(
+        matches!(cu.status, JobStatus::Completed { .. }),
+        "{:?}",
+        cu.status
+    );
+    let mut last_f = 0.0;
+    for s in &cu.steps {
+        assert!(
+            s.force_n > last_f,
+            "force not increasing at d = {}",
+            s.depth_m
+        );
+        last_f = s.force_n;
+        let ratio = tabor_pressure_ratio(s.force_n, R_M, s.depth_m, 314e6);
+        eprintln!(
+            "copper: d/R = {:.3}, F/(2πRd σ0) = {ratio:.3}",
+            s.depth_m / R_M
+        );
+        if s.depth_m >= 0.05 * R_M - 1e-12 {
+            assert!(
+                (2.6..=3.6).contains(&ratio),
+                "F/(2πRd σ0) = {ratio} at d = {}",
+                s.depth_m
+            );
+        }
+    }
+    let st = run(
+        Material::steel_16mncr5(),
+        mesh,
+        control(1e-4, 5),
+        hf,
+        "st-sphere",
+    );
+    assert!(
+        matches!(st.status, JobStatus::Completed { .. }),
+        "{:?}",
+        st.status
+    );
+    assert_eq!(st.steps.len(), cu.steps.len());
+    for (c, s) in cu.steps.iter().zip(&st.steps) {
+        assert!((c.depth_m - s.depth_m).abs() < 1e-12);
+        assert!(
+            s.force_n > 1.5 * c.force_n,
+            "steel {} N vs copper {} N at d = {}",
+            s.force_n,
+            c.force_n,
+            c.depth_m
+        );
+    }
+}
+
+/// Flat square punch (half-side 0.2 mm, vertical walls) into copper: the
+/// edge singularity must not break the stepping (no failed step, no
+/// cut-back storm); the curve is monotone and its mean pressure over the
+/// face stays below the fully plastic bound of a coarse mesh.
+#[test]
+fn flat_punch_finishes_with_a_monotone_curve() {
+    let hf = flat_punch_height_field(0.2e-3, 0.4e-3, 81);
+    let mesh = MeshSpec {
+        half_width_m: 1.2e-3,
+        depth_m: 1.2e-3,
+        h_fine_m: 2.5e-5,
+        grading: 0.2,
+        h_max_m: 3e-4,
+    };
+    let out = run(Material::copper(), mesh, control(1e-5, 5), hf, "punch");
+    assert_eq!(
+        out.status,
+        JobStatus::Completed {
+            reason: StopReason::DepthLimit
+        },
+        "the punch job must not fail"
+    );
+    assert!(out.steps.len() >= 5, "{} steps", out.steps.len());
+    let mut last_f = 0.0;
+    for s in &out.steps {
+        assert!(
+            s.force_n > last_f,
+            "force not increasing at d = {}",
+            s.depth_m
+        );
+        last_f = s.force_n;
+    }
+    // the face is pressed: most of it in contact (the P2 surface cannot
+    // follow the edge kink within one element, so not all of it)
+    let a_last = out.steps.last().unwrap().area_m2;
+    assert!(
+        a_last > 0.5 * 0.16e-6 && a_last < 1.1 * 0.16e-6,
+        "area {a_last} m²"
+    );
+    // elastic start: a rigid flat punch gives F ≈ 2 a_eq E* d (a_eq of the
+    // equal-area circle), softer once the edges yield
+    let s1 = out.steps[0];
+    let a_eq = (0.16e-6 / std::f64::consts::PI).sqrt();
+    let f_el = 2.0 * a_eq * 110e9 / 0.91 * s1.depth_m;
+    assert!(
+        s1.force_n < 1.25 * f_el && s1.force_n > 0.6 * f_el,
+        "F1 = {} vs {f_el}",
+        s1.force_n
+    );
+    // fully plastic bound of a square punch ≈ 3.3 σ0 (Shield); coarse
+    // P2 meshes overestimate limit loads by 10–20 %
+    let p = last_f / 0.16e-6 / 314e6;
+    assert!(p > 1.0 && p < 4.2, "mean pressure {p} σ0");
+}
+
+/// Mesh convergence for copper, sphere to d = 0.1 R: three meshes refined
+/// by 1.5 in h0 and grading; the smooth fits (ln F over ln d) change less
+/// from the middle to the finest mesh than from the coarsest to the middle.
+#[test]
+fn copper_sphere_converges_under_mesh_refinement() {
+    let hf = sphere_height_field(R_M, 0.6e-3, 161);
+    let mut fits: Vec<Vec<f64>> = Vec::new();
+    for (k, (h0, g)) in [(1.0e-4, 0.675), (6.67e-5, 0.45), (4.44e-5, 0.3)]
+        .into_iter()
+        .enumerate()
+    {
+        let out = run(
+            Material::copper(),
+            sphere_mesh(h0, g, 2.7e-3, 9e-4),
+            control(1e-4, 6),
+            hf.clone(),
+            &format!("conv{k}"),
+        );
+        assert!(
+            matches!(out.status, JobStatus::Completed { .. }),
+            "{:?}",
+            out.status
+        );
+        let curve: Vec<(f64, f64)> = out.steps.iter().map(|s| (s.depth_m, s.force_n)).collect();
+        fits.push(
+            [0.04e-3, 0.07e-3, 0.1e-3]
+                .iter()
+                .map(|&d| log_cubic_fit_force(&curve, d).expect("depth inside the curve"))
+                .collect(),
+        );
+    }
+    let change = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x / y - 1.0).abs())
+            .fold(0.0, f64::max)
+    };
+    let c1 = change(&fits[0], &fits[1]);
+    let c2 = change(&fits[1], &fits[2]);
+    eprintln!("fits {fits:?}: change coarse→mid {c1:.4}, mid→fine {c2:.4}");
+    assert!(c2 < c1, "refinement does not converge: {c1} then {c2}");
+    assert!(c2 < 0.05, "mid→fine change {c2} too large");
+}
