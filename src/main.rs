@@ -16,6 +16,8 @@ struct Cli {
 enum Command {
     /// Load a particle, find its support orientations, write orientations.json and height-map.png.
     Particle(cli::particle::ParticleArgs),
+    /// Prepare FE indentation jobs (height fields, gmsh geometries, solver decks) of a particle.
+    FePrepare(cli::fe_prepare::FePrepareArgs),
     /// Run prepared FE jobs (N at a time, cached) and build the curve library.
     FeRun(cli::fe_run::FeRunArgs),
     /// Simulate the specimen dynamics on the particles (SPEC §2).
@@ -32,6 +34,7 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Particle(a) => cli::particle::run(a),
+        Command::FePrepare(a) => cli::fe_prepare::run(a),
         Command::FeRun(a) => cli::fe_run::run(a),
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Run(a) => cli::run::run(a),

@@ -18,7 +18,7 @@
 
 mod fe_cross_common;
 
-use fe_cross_common::loglog_cubic_fit;
+use fe_cross_common::{hertz_force_fixed_base_n, loglog_cubic_fit};
 use std::sync::Mutex;
 use tribo::fe::backend::dolfinx::Dolfinx;
 use tribo::fe::backend::freefem::FreeFem;
@@ -175,7 +175,8 @@ fn copper_and_steel_curves_agree_between_backends() {
 }
 
 /// Elastic block (E = 110 GPa): both backends within 5 % of Hertz where the
-/// contact spans ≥ 4 elements, and within 1 % of each other.
+/// contact spans ≥ 4 elements (1.5 % with the fixed base of the block
+/// accounted for), and within 1 % of each other.
 #[test]
 #[ignore] // ~3 min: cargo test --release --test fe_cross_sphere -- --ignored --test-threads=1
 fn elastic_sphere_matches_hertz_in_both_backends() {
@@ -241,4 +242,25 @@ fn loglog_fit_reproduces_a_power_law_and_smooths_ripple() {
         let rel = f(d) / (3.0e7 * f64::powf(d, 1.5)) - 1.0;
         assert!(rel.abs() < 0.015, "fit error {rel} at {d}");
     }
+}
+
+/// The fixed-base Hertz reference: Hertz for a deep block, and for the
+/// 3 mm block at d = 10 µm the base suppresses u_T ≈ 2.4 % of d (≈ +3.6 % force).
+#[test]
+fn fixed_base_hertz_is_hertz_for_a_deep_block_and_stiffer_for_a_shallow_one() {
+    let (e, nu, d) = (110e9, 0.3, 1e-5);
+    let f_h = hertz_force_eq(e, nu, R_M, d);
+    let deep = hertz_force_fixed_base_n(e, nu, R_M, d, 1e3);
+    assert!((deep / f_h - 1.0).abs() < 1e-6, "{deep} vs {f_h}");
+    let shallow = hertz_force_fixed_base_n(e, nu, R_M, d, 3e-3);
+    let u = fe_cross_common::boussinesq_axis_displacement_m(shallow, e, nu, 3e-3);
+    assert!(
+        (shallow / hertz_force_eq(e, nu, R_M, d + u) - 1.0).abs() < 1e-12,
+        "not a fixed point"
+    );
+    assert!(
+        (0.030..0.045).contains(&(shallow / f_h - 1.0)),
+        "{}",
+        shallow / f_h - 1.0
+    );
 }

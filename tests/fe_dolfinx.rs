@@ -8,6 +8,9 @@
 //! serialised (one solver process at a time on this 2-core machine):
 //! `cargo test --release --test fe_dolfinx -- --ignored --test-threads=1`
 
+mod fe_cross_common;
+
+use fe_cross_common::hertz_force_fixed_base_n;
 use std::process::Command;
 use std::sync::Mutex;
 use tribo::fe::backend::dolfinx::{Dolfinx, DECK_FILE, MSH_FILE, XDMF_FILE, XDMF_H5_FILE};
@@ -246,14 +249,17 @@ fn a_step_that_cannot_converge_is_reported_as_failed() {
 }
 
 /// Elastic rigid sphere R = 1 mm to d = 0.01 mm (a = 0.1 mm ≈ 7 h0, block
-/// 30 a): Hertz within 5 % where the contact spans ≥ 4 elements.
+/// 30 a): Hertz within 5 % where the contact spans ≥ 4 elements, and
+/// within 1.5 % once the fixed base of the 3 mm deep block is accounted for
+/// (`hertz_force_fixed_base_n`: the raw excess over Hertz is the block's
+/// missing far-field compliance, growing like √d).
 #[test]
 #[ignore] // runs the solver (~1 min): cargo test --release --test fe_dolfinx -- --ignored --test-threads=1
 fn elastic_sphere_follows_hertz() {
-    let (e, nu) = (110e9, 0.3);
+    let (e, nu, h0, t) = (110e9, 0.3, 1.5e-5, 3e-3);
     let out = run(&job(
         Material::Elastic { e_pa: e, nu },
-        block(3e-3, 1.5e-5, 0.35, 5e-4),
+        block(t, h0, 0.35, 5e-4),
         control(1e-5, 3),
         sphere_height_field(R_M, 0.3e-3, 121),
         "hertz",
@@ -268,13 +274,19 @@ fn elastic_sphere_follows_hertz() {
     for s in &out.steps {
         let a = (R_M * s.depth_m).sqrt();
         let err = s.force_n / hertz_force_eq(e, nu, R_M, s.depth_m) - 1.0;
+        let err_base = s.force_n / hertz_force_fixed_base_n(e, nu, R_M, s.depth_m, t) - 1.0;
         eprintln!(
-            "Hertz: d = {:.2e} m, a/h0 = {:.1}, F/F_H − 1 = {err:+.4}",
+            "Hertz: d = {:.2e} m, a/h0 = {:.1}, F/F_H − 1 = {err:+.4}, with the fixed base {err_base:+.4}",
             s.depth_m,
-            a / 1.5e-5
+            a / h0
         );
-        if a >= 4.0 * 1.5e-5 {
+        if a >= 4.0 * h0 {
             assert!(err.abs() < 0.05, "Hertz error {err} at d = {}", s.depth_m);
+            assert!(
+                err_base.abs() < 0.015,
+                "fixed-base Hertz error {err_base} at d = {}",
+                s.depth_m
+            );
         }
         // elastic: every step is one linear solve plus the contact active set
         assert!(s.newton_its <= 12, "{} iterations", s.newton_its);

@@ -115,7 +115,8 @@ fn elastic_sphere_follows_hertz() {
             reason: StopReason::DepthLimit
         }
     );
-    assert_eq!(out.steps.len(), 3);
+    assert!(out.steps.len() >= 3, "{} steps", out.steps.len());
+    assert!((out.steps.last().unwrap().depth_m - 1e-5).abs() < 1e-12);
     for s in &out.steps {
         let a = (R_M * s.depth_m).sqrt();
         let f_h = hertz_force_eq(110e9, 0.3, R_M, s.depth_m);
@@ -182,16 +183,14 @@ fn copper_sphere_reaches_the_fully_plastic_pressure_and_steel_is_stiffer() {
         "{:?}",
         st.status
     );
-    assert_eq!(st.steps.len(), cu.steps.len());
-    for (c, s) in cu.steps.iter().zip(&st.steps) {
-        assert!((c.depth_m - s.depth_m).abs() < 1e-12);
-        assert!(
-            s.force_n > 1.5 * c.force_n,
-            "steel {} N vs copper {} N at d = {}",
-            s.force_n,
-            c.force_n,
-            c.depth_m
-        );
+    let fit = |o: &JobOutput, d: f64| {
+        let c: Vec<(f64, f64)> = o.steps.iter().map(|s| (s.depth_m, s.force_n)).collect();
+        log_cubic_fit_force(&c, d).expect("depth inside the curve")
+    };
+    for d in [0.02e-3, 0.05e-3, 0.1e-3] {
+        let (fc, fs) = (fit(&cu, d), fit(&st, d));
+        eprintln!("d = {d:.1e} m: copper {fc:.1} N, steel {fs:.1} N");
+        assert!(fs > 1.5 * fc, "steel {fs} N vs copper {fc} N at d = {d}");
     }
 }
 
@@ -292,4 +291,65 @@ fn copper_sphere_converges_under_mesh_refinement() {
     eprintln!("fits {fits:?}: change coarse→mid {c1:.4}, mid→fine {c2:.4}");
     assert!(c2 < c1, "refinement does not converge: {c1} then {c2}");
     assert!(c2 < 0.05, "mid→fine change {c2} too large");
+}
+
+/// A job that cannot converge (two Newton iterations, one halving allowed,
+/// tolerance 1e-12) ends as a `failed` result naming the depth, not as a
+/// crash, and keeps whatever steps converged before.
+#[test]
+fn unconvergeable_job_is_reported_as_failed() {
+    let mut c = control(1e-4, 4);
+    c.max_newton_its = 2;
+    c.max_cutbacks = 1;
+    c.newton_rtol = 1e-12;
+    let out = run(
+        Material::copper(),
+        sphere_mesh(1e-4, 0.6, 1.5e-3, 5e-4),
+        c,
+        sphere_height_field(R_M, 0.6e-3, 61),
+        "fail",
+    );
+    match &out.status {
+        JobStatus::Failed { reason } => {
+            assert!(reason.contains("d = "), "reason names the depth: {reason}")
+        }
+        other => panic!("expected a failed job, got {other:?}"),
+    }
+    assert!(out.steps.len() < 8);
+}
+
+/// The draft level as the pipeline uses it: a blunt indenter (sphere
+/// R = 3 mm) pressed to the 5 kN force target into copper and steel, mesh
+/// and control from `levels` with the Tabor contact radius. Each job must
+/// stop at the force target within 40 s of solver CPU time.
+#[test]
+fn draft_level_reaches_5kn_within_40s_cpu() {
+    use tribo::fe::levels::{
+        expected_contact_radius_m, mesh_and_control, AccuracyLevel, ShapeHint,
+    };
+    for material in [Material::copper(), Material::steel_16mncr5()] {
+        let a = expected_contact_radius_m(&material, 5000.0, ShapeHint::Unknown);
+        // depth at which Tabor's F = 3σ·2πRd reaches 5 kN, with margin
+        let d_max = 1.6 * 5000.0
+            / (3.0
+                * tribo::fe::levels::tabor_flow_stress_pa(&material)
+                * 2.0
+                * std::f64::consts::PI
+                * 3e-3);
+        let (mesh, control) = mesh_and_control(AccuracyLevel::Draft, &material, a, d_max, 5000.0);
+        let hf = sphere_height_field(3e-3, 1.3 * a, 161);
+        let out = run(material, mesh, control, hf, "draft5kn");
+        assert_eq!(
+            out.status,
+            JobStatus::Completed {
+                reason: StopReason::ForceTarget
+            }
+        );
+        assert!(out.steps.last().unwrap().force_n >= 5000.0);
+        assert!(
+            out.solver_cpu_s < 40.0,
+            "draft job took {} s CPU",
+            out.solver_cpu_s
+        );
+    }
 }

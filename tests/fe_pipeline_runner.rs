@@ -348,3 +348,155 @@ fn runner_test_a_missing_solver_is_named_with_its_install_command() {
         "{msg}"
     );
 }
+
+/// A job script in the FreeFEM deck's output contract (steps.csv in mm and
+/// N, then status.json), `steps` steps `sleep_s` apart.
+fn deck_contract_script(steps: usize, sleep_s: f64, stiffness: f64) -> String {
+    let mut s = String::from("echo $$ > sh.pid\necho run >> runs.txt\n");
+    s.push_str(&format!("echo {HEADER} > steps.csv\n"));
+    for k in 1..=steps {
+        let d_mm = 0.01 * k as f64;
+        s.push_str(&format!(
+            "sleep {sleep_s}\necho {k},{d_mm},{},0.01,4,0 >> steps.csv\n",
+            stiffness * d_mm.powf(1.5)
+        ));
+    }
+    s.push_str(
+        "echo '{\"status\":\"completed\",\"reason\":\"depth_limit\",\"dofs\":10,\"wall_s\":0.5,\"cpu_s\":0.5}' > status.json\n",
+    );
+    s
+}
+
+fn alive(pid: u32) -> bool {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    let state = stat
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .next();
+    !stat.is_empty() && state != Some("Z")
+}
+
+/// Kill -9 of `tribo fe-run` mid-batch: the running jobs die with it
+/// (parent-death signal), the finished ones stay cached, and the next call
+/// runs only the rest and builds the library.
+#[test]
+fn runner_test_fe_run_killed_mid_batch_resumes_without_losing_results() {
+    use tribo::fe::backend::Backend;
+    let version = tribo::fe::backend::freefem::FreeFem::default()
+        .version()
+        .expect("FreeFEM and gmsh must be installed for fe-run's version check");
+    let tmp = tempfile::tempdir().unwrap();
+    let scripts: Vec<String> = (0..8)
+        .map(|k| deck_contract_script(4, 0.25, 1e4 * (1.0 + k as f64 / 8.0)))
+        .collect();
+    let (mut m, path) = script_manifest(tmp.path(), &scripts[..4]);
+    // Four orientations ±x, ±z (the library needs ≥ 4).
+    let (m2, _) = script_manifest(&tmp.path().join("second"), &scripts[4..]);
+    m.orientations = vec![
+        orientation([1.0, 0.0, 0.0], 1),
+        orientation([-1.0, 0.0, 0.0], 0),
+        orientation([0.0, 0.0, 1.0], 3),
+        orientation([0.0, 0.0, -1.0], 2),
+    ];
+    let base = Manifest::base_dir(&path);
+    for (k, mut j) in m2.jobs.into_iter().enumerate() {
+        let id = format!("o{:02}-{}", 2 + k / 2, j.body.tag());
+        let dir = base.join(&id);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("job.sh"), &scripts[4 + k]).unwrap();
+        j.orientation = 2 + k / 2;
+        j.id = id.clone();
+        j.dir = PathBuf::from(&id);
+        m.jobs.push(j);
+    }
+    m.solver = "freefem".into();
+    m.solver_version = version;
+    m.save(&path).unwrap();
+    let results = tmp.path().join("results");
+    let complete = || {
+        m.jobs
+            .iter()
+            .filter(|j| run::load_cached(&results, &j.hash).is_some())
+            .count()
+    };
+    let fe_run = || {
+        std::process::Command::new(env!("CARGO_BIN_EXE_tribo"))
+            .args(["fe-run", "--jobs", "2", "--no-progress", "--manifest"])
+            .arg(&path)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut child = fe_run();
+    let t0 = Instant::now();
+    while complete() < 2 {
+        assert!(t0.elapsed().as_secs() < 60, "no job finished");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let done_at_kill = complete();
+    assert!(done_at_kill >= 2 && done_at_kill < 8, "{done_at_kill}");
+    std::thread::sleep(Duration::from_millis(300));
+    for j in &m.jobs {
+        if let Ok(p) = std::fs::read_to_string(base.join(&j.dir).join("sh.pid")) {
+            let pid: u32 = p.trim().parse().unwrap();
+            assert!(!alive(pid), "job {} (pid {pid}) survived the kill", j.id);
+        }
+    }
+    let lib_path = results.join("test/draft-freefem/library.json");
+    assert!(!lib_path.exists());
+
+    let out = fe_run().wait_with_output().unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "{text}");
+    let n = 8 - done_at_kill;
+    assert!(
+        text.contains(&format!(
+            "{done_at_kill} cached, {n} ran ({n} succeeded, 0 failed)"
+        )),
+        "{text}"
+    );
+    assert_eq!(complete(), 8);
+    // Jobs finished before the kill ran exactly once.
+    let runs = |j: &ManifestJob| {
+        std::fs::read_to_string(base.join(&j.dir).join("runs.txt"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0)
+    };
+    let once = m.jobs.iter().filter(|j| runs(j) == 1).count();
+    assert!(once >= done_at_kill, "{once} jobs ran once");
+    let lib = tribo::curves::CurveLibrary::load(&lib_path).unwrap();
+    assert_eq!(lib.orientations.len(), 4);
+}
+
+#[test]
+fn runner_test_a_second_batch_on_the_same_manifest_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scripts: Vec<String> = (0..4).map(|_| steps_script(1, 0.8)).collect();
+    let (m, path) = script_manifest(tmp.path(), &scripts);
+    let o = opts(tmp.path(), 2, None);
+    let started = Manifest::base_dir(&path).join("o00-cu/runs.txt");
+    std::thread::scope(|s| {
+        let first = s.spawn(|| run::run_manifest(&m, &path, &o, read_steps));
+        let t0 = Instant::now();
+        while !started.exists() {
+            assert!(t0.elapsed().as_secs() < 20);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let e = run::run_manifest(&m, &path, &o, read_steps).unwrap_err();
+        assert!(e.to_string().contains("another `tribo fe-run`"), "{e}");
+        let s1 = first.join().unwrap().unwrap();
+        assert!(s1.failed().is_empty());
+    });
+    // Released with the first batch: a third call may run (all cached now).
+    let s3 = run::run_manifest(&m, &path, &o, read_steps).unwrap();
+    assert_eq!(s3.cached.len(), 4);
+}

@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 use tribo::curves::eval::CurveTable;
 use tribo::report::accuracy::{
-    fe_ladder_rows, orientation_rows, rtol_rows, topography_rows, write_accuracy, RunStats,
-    TopoStats,
+    fe_ladder_rows, orientation_rows, rtol_rows, rtol_trajectory_rows, topography_rows,
+    write_accuracy, RunStats, TopoStats,
 };
 use tribo::scene::pipeline::{resolve_library, RunOptions};
 use tribo::scene::{resolve, Effect, Scene};
@@ -28,6 +28,9 @@ pub struct AccuracyArgs {
     /// Disc travel of the fixed scene, m.
     #[arg(long, default_value_t = 0.05)]
     pub travel: f64,
+    /// Travel of the short-horizon trajectory comparison of the rtol knob, m.
+    #[arg(long, default_value_t = 0.005)]
+    pub horizon: f64,
     /// rtol ladder (comma-separated); the smallest is the reference.
     #[arg(long, default_value = "1e-3,1e-4,1e-5,1e-6,1e-7")]
     pub rtols: String,
@@ -139,6 +142,30 @@ pub fn run(args: AccuracyArgs) -> anyhow::Result<()> {
         runs.push((rtol, st));
     }
     rows.extend(rtol_rows(&runs, &describe));
+
+    // Integrator tolerance on the trajectory over a short horizon.
+    let mut short = scene.clone();
+    short.operating.travel_m = args.horizon;
+    short.operating.settle_travel_m = 0.0;
+    short.effects.remove(Effect::Topography);
+    short.effects.remove(Effect::ParticleHistories);
+    let mut traj = Vec::new();
+    for &rtol in &rtols {
+        let mut s = short.clone();
+        s.integrator.rtol = rtol;
+        let r = tribo::dynamics::simulate(&s.sim_config(), &table)
+            .with_context(|| format!("dynamics (short horizon) at rtol {rtol:e}"))?;
+        traj.push((
+            rtol,
+            r.timeseries.h0_m.clone(),
+            r.wall_time_s,
+            r.counters.steps_accepted,
+        ));
+    }
+    rows.extend(rtol_trajectory_rows(
+        &traj,
+        &format!("{} over the first {} m of travel", scene.name, args.horizon),
+    ));
 
     // Topography resolution on the tracks of one run.
     let mut s = scene.clone();

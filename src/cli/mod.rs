@@ -1,5 +1,6 @@
 //! Subcommands of the `tribo` binary, one module each.
 
+pub mod fe_prepare;
 pub mod fe_run;
 pub mod simulate;
 pub mod accuracy;

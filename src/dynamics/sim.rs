@@ -192,6 +192,9 @@ struct Model<'a> {
     slots: Vec<Slot>,
     active: Vec<usize>,
     held: Vec<usize>,
+    /// Clearance h_local − h*(0) of each active particle at the last
+    /// end-of-step evaluation (the one that also fills the Jacobian), m.
+    clearance_m: Vec<f64>,
     c: Counters,
 }
 
@@ -280,6 +283,7 @@ impl<'a> Model<'a> {
             dy[3 + k] = p.phi_dot;
             if let Some(j) = jac.as_deref_mut() {
                 j.dphi_dz[k] = p.dphi_dz;
+                self.clearance_m[k] = p.clearance_m;
             }
         }
         let (zdot, vdot) = equation_of_motion_eq3(v, f_n, self.m2, self.g);
@@ -575,6 +579,7 @@ pub fn simulate_with(
         slots: Vec::with_capacity(n),
         active: Vec::with_capacity(n),
         held: Vec::with_capacity(n),
+        clearance_m: vec![0.0; n],
         c: Counters {
             min_step_s: f64::INFINITY,
             ..Default::default()
@@ -730,7 +735,12 @@ pub fn simulate_with(
         }
         let mut first: Option<(f64, usize)> = None;
         for &k in &flagged {
-            let (_, fired) = model.event_state(k, t1, y1[0], y1[3 + k]);
+            let fired = match model.slots[k].st.motion {
+                Motion::Held => model.event_state(k, t1, y1[0], y1[3 + k]).1,
+                _ if !cfg.effects.rolling => false,
+                Motion::Carried => model.clearance_m[k] < -model.slots[k].st.hysteresis_m,
+                Motion::Rolling => model.clearance_m[k] > model.slots[k].st.hysteresis_m,
+            };
             if !fired {
                 continue;
             }

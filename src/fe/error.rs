@@ -76,6 +76,14 @@ pub enum FeError {
     /// The finished library failed validation.
     #[error(transparent)]
     Curve(#[from] crate::curves::CurveError),
+    /// Another `fe-run` holds the lock of this manifest folder.
+    #[error("another `tribo fe-run` ({holder}) is running the jobs of this manifest (lock {path}); wait for it or stop it first")]
+    Busy {
+        /// The lock file.
+        path: PathBuf,
+        /// What the lock file says about its holder (`pid N`).
+        holder: String,
+    },
     /// `--solver` names no backend of this build.
     #[error("unknown or unavailable solver backend {name:?}; available: {available}")]
     UnknownSolver {

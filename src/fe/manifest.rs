@@ -237,22 +237,26 @@ pub fn job_hash(input: &JobHashInput<'_>) -> String {
 }
 
 impl Manifest {
-    /// SHA-256 over the particle hash, accuracy, solver and the sorted job
-    /// hashes: identifies the set of results a library is built from.
+    /// SHA-256 over the particle hash, accuracy, solver, extra pairs, the
+    /// antipode pairing and the sorted (id, orientation, body, job hash)
+    /// list: identifies the set of results a library is built from. No
+    /// floats enter it, so it survives a JSON round trip unchanged.
     pub fn content_hash(&self) -> String {
-        let mut hashes: Vec<(&str, &str)> = self
+        let mut jobs: Vec<(&str, usize, Body, &str)> = self
             .jobs
             .iter()
-            .map(|j| (j.id.as_str(), j.hash.as_str()))
+            .map(|j| (j.id.as_str(), j.orientation, j.body, j.hash.as_str()))
             .collect();
-        hashes.sort();
+        jobs.sort_by(|a, b| a.0.cmp(b.0));
+        let antipodes: Vec<usize> = self.orientations.iter().map(|o| o.antipode).collect();
         let key = serde_json::json!({
             "particle_hash": self.particle_hash,
             "accuracy": self.accuracy,
             "solver": self.solver,
             "solver_version": self.solver_version,
-            "orientations": self.orientations,
-            "jobs": hashes,
+            "extra_pairs": self.extra_pairs,
+            "antipodes": antipodes,
+            "jobs": jobs,
         });
         crate::util::sha256_hex(key.to_string().as_bytes())
     }

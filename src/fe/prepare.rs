@@ -5,15 +5,17 @@
 //! For each job:
 //! * expected contact radius `a` at the force target from
 //!   [`levels::expected_contact_radius_m`] (Tabor, plastic), per material;
+//! * depth limit ([`depth_limit_m`]), from a first height field over the
+//!   particle's whole cross-section: the geometric interference depth at
+//!   which the footprint (points below that depth) reaches the Tabor area
+//!   π a², times [`DEPTH_MARGIN`], capped at [`MAX_DEPTH_PER_HEIGHT`]·h_p
+//!   (the force target normally stops the job first);
 //! * height field ([`crate::particle::lower_surface_height_field`]) over a
-//!   square of half-width [`HEIGHTFIELD_MARGIN`]·a, spacing
+//!   square of half-width max([`HEIGHTFIELD_MARGIN`]·a,
+//!   [`FOOTPRINT_MARGIN`]·footprint half-extent at the depth limit), at
+//!   most the block's half-width, spacing
 //!   h_fine/[`HEIGHTFIELD_POINTS_PER_H_FINE`], an odd number of points so
 //!   that the first contact point is a grid node;
-//! * depth limit ([`depth_limit_m`]): the geometric interference depth at
-//!   which the height field's footprint (points below that depth) reaches
-//!   the Tabor area π a², times [`DEPTH_MARGIN`], capped at
-//!   [`MAX_DEPTH_PER_HEIGHT`]·h_p (the force target normally stops the job
-//!   first);
 //! * mesh and load control from [`levels::mesh_and_control`];
 //! * the backend writes the files and returns the commands; the manifest
 //!   stores them with the job's content hash ([`manifest::job_hash`]).
@@ -41,11 +43,13 @@ use std::time::Instant;
 pub const FORCE_TARGET_N: f64 = 5000.0;
 /// Height-field half-width in units of the expected contact radius.
 pub const HEIGHTFIELD_MARGIN: f64 = 1.5;
+/// Height-field half-width over the footprint's half-extent at the depth limit.
+pub const FOOTPRINT_MARGIN: f64 = 1.2;
 /// Height-field points per finest element size.
 pub const HEIGHTFIELD_POINTS_PER_H_FINE: f64 = 4.0;
 /// Depth limit over the geometric depth of the Tabor area (elastic
 /// sink-in needs more depth than the geometric estimate).
-pub const DEPTH_MARGIN: f64 = 1.5;
+pub const DEPTH_MARGIN: f64 = 1.25;
 /// Largest depth limit as a fraction of the particle height h_p(r).
 pub const MAX_DEPTH_PER_HEIGHT: f64 = 0.4;
 
@@ -148,6 +152,21 @@ pub fn depth_limit_m(hf: &HeightField, area_m2: f64, cap_m: f64) -> (f64, bool) 
     }
 }
 
+/// Largest |x| or |y| of the points of `hf` lower than `depth_m`, m (0 if none).
+pub fn footprint_half_extent_m(hf: &HeightField, depth_m: f64) -> f64 {
+    let mut r: f64 = 0.0;
+    for iy in 0..hf.ny {
+        for ix in 0..hf.nx {
+            if hf.height_m[iy * hf.nx + ix] < depth_m {
+                let x = hf.x0_m + ix as f64 * hf.dx_m;
+                let y = hf.y0_m + iy as f64 * hf.dy_m;
+                r = r.max(x.abs()).max(y.abs());
+            }
+        }
+    }
+    r
+}
+
 /// True if any point on the outer ring of `hf` lies below `depth_m` (the
 /// contact would reach the edge of the described surface).
 pub fn edge_in_contact(hf: &HeightField, depth_m: f64) -> bool {
@@ -201,7 +220,8 @@ pub fn prepare(
         input: JobInput,
         hf_half_width_m: f64,
         hf_n: usize,
-        warnings: Vec<String>,
+        capped: bool,
+        edge: bool,
     }
     let pairs: Vec<(usize, Body)> = (0..orientations.len())
         .flat_map(|i| Body::ALL.into_iter().map(move |b| (i, b)))
@@ -211,36 +231,44 @@ pub fn prepare(
         .map(|&(i, body)| {
             let o = &orientations[i];
             let material: Material = body.material();
-            let a = levels::expected_contact_radius_m(&material, opts.force_target_n, ShapeHint::Unknown);
-            let hf_half = HEIGHTFIELD_MARGIN * a;
+            let a = levels::expected_contact_radius_m(
+                &material,
+                opts.force_target_n,
+                ShapeHint::Unknown,
+            );
             // levels' mesh spec does not depend on the depth limit: get h_fine first.
-            let (mesh0, _) = levels::mesh_and_control(opts.accuracy, &material, a, 1.0, opts.force_target_n);
+            let (mesh0, _) =
+                levels::mesh_and_control(opts.accuracy, &material, a, 1.0, opts.force_target_n);
             let spacing = mesh0.h_fine_m / HEIGHTFIELD_POINTS_PER_H_FINE;
-            let mut n = (2.0 * hf_half / spacing).ceil() as usize + 1;
-            if n % 2 == 0 {
-                n += 1;
-            }
-            let hf = crate::particle::lower_surface_height_field(particle, &r[i], hf_half, n);
+            let field = |half: f64| {
+                let mut n = (2.0 * half / spacing).ceil() as usize + 1;
+                n += 1 - n % 2;
+                (
+                    crate::particle::lower_surface_height_field(particle, &r[i], half, n),
+                    n,
+                )
+            };
+            // Pass 1 over the particle's whole cross-section: depth limit.
+            // (the lowest point may lie at the rim: cover one diameter around it).
+            let half1 = (HEIGHTFIELD_MARGIN * a).max(set.h_max_m);
+            let (hf1, _) = field(half1);
             let area = std::f64::consts::PI * a * a;
-            let (depth_max, capped) = depth_limit_m(&hf, area, MAX_DEPTH_PER_HEIGHT * o.h_p_m);
-            let (mesh, control) =
-                levels::mesh_and_control(opts.accuracy, &material, a, depth_max, opts.force_target_n);
+            let (depth_max, capped) = depth_limit_m(&hf1, area, MAX_DEPTH_PER_HEIGHT * o.h_p_m);
+            // Pass 2 sized to the footprint at the depth limit.
+            let reach = footprint_half_extent_m(&hf1, depth_max);
+            let hf_half = (HEIGHTFIELD_MARGIN * a)
+                .max(FOOTPRINT_MARGIN * reach)
+                .min(mesh0.half_width_m);
+            let (hf, n) = field(hf_half);
+            let (mesh, control) = levels::mesh_and_control(
+                opts.accuracy,
+                &material,
+                a,
+                depth_max,
+                opts.force_target_n,
+            );
             let id = format!("o{i:02}-{}", body.tag());
-            let mut warnings = Vec::new();
-            if capped {
-                warnings.push(format!(
-                    "job {id}: depth limit {:.1} µm bounded by the particle height or the height field; the {} N target may not be reached",
-                    depth_max * 1e6,
-                    opts.force_target_n
-                ));
-            }
-            if edge_in_contact(&hf, depth_max) {
-                warnings.push(format!(
-                    "job {id}: at the depth limit {:.1} µm the contact reaches the edge of the {:.3} mm height field",
-                    depth_max * 1e6,
-                    2e3 * hf_half
-                ));
-            }
+            let edge = edge_in_contact(&hf, depth_max);
             let label = format!(
                 "{} {id} r=({:+.4},{:+.4},{:+.4}) {} h_p={:.4} mm {} {}",
                 particle.name,
@@ -268,13 +296,47 @@ pub fn prepare(
                 },
                 hf_half_width_m: hf_half,
                 hf_n: n,
-                warnings,
+                capped,
+                edge,
             }
         })
         .collect();
 
     let mut jobs = Vec::with_capacity(planned.len());
     let mut warnings = Vec::new();
+    let list = |ids: Vec<&str>| -> String {
+        let n = ids.len();
+        let mut s = ids.into_iter().take(8).collect::<Vec<_>>().join(", ");
+        if n > 8 {
+            s.push_str(", …");
+        }
+        s
+    };
+    let capped: Vec<&str> = planned
+        .iter()
+        .filter(|p| p.capped)
+        .map(|p| p.id.as_str())
+        .collect();
+    if !capped.is_empty() {
+        warnings.push(format!(
+            "{} jobs have their depth limit capped at {MAX_DEPTH_PER_HEIGHT}·h_p ({}): their curves may end below {} N, where the library's grid then ends (fe-run --grid-top max extends them instead)",
+            capped.len(),
+            list(capped),
+            opts.force_target_n
+        ));
+    }
+    let edge: Vec<&str> = planned
+        .iter()
+        .filter(|p| p.edge)
+        .map(|p| p.id.as_str())
+        .collect();
+    if !edge.is_empty() {
+        warnings.push(format!(
+            "{} jobs would reach the edge of their height field (the block's top face) at the depth limit ({})",
+            edge.len(),
+            list(edge)
+        ));
+    }
     for p in planned {
         let dir = base.join(&p.id);
         let hash = manifest::job_hash(&JobHashInput {
@@ -308,7 +370,6 @@ pub fn prepare(
         let jp = dir.join("job.json");
         crate::util::atomic_write_json(&jp, &info)
             .map_err(|e| FeError::io("cannot write", &jp, e))?;
-        warnings.extend(p.warnings);
         jobs.push(ManifestJob {
             id: p.id.clone(),
             orientation: p.orientation,

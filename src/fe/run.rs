@@ -664,9 +664,46 @@ pub fn runner_jobs(manifest: &Manifest, manifest_path: &Path) -> Vec<RunnerJob> 
         .collect()
 }
 
+/// Name of the lock file that keeps two batches off the same job folders.
+pub const LOCK_FILE: &str = ".fe-run.lock";
+
+/// An exclusive `flock(2)` on `<manifest folder>/.fe-run.lock`, released
+/// when dropped (or when the process dies, however it dies).
+struct BatchLock {
+    _file: std::fs::File,
+}
+
+impl BatchLock {
+    fn acquire(dir: &Path) -> Result<Self, FeError> {
+        use std::os::fd::AsRawFd;
+        let path = dir.join(LOCK_FILE);
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&path)
+            .map_err(|e| FeError::io("cannot open lock file", &path, e))?;
+        // SAFETY: flock(2) on a descriptor owned by `file`.
+        let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        if rc != 0 {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            return Err(FeError::Busy {
+                path,
+                holder: holder.trim().to_owned(),
+            });
+        }
+        file.set_len(0)
+            .and_then(|_| write!(file, "pid {}", std::process::id()))
+            .map_err(|e| FeError::io("cannot write lock file", &path, e))?;
+        Ok(BatchLock { _file: file })
+    }
+}
+
 /// Runs every job of `manifest` that has no complete cached result (all of
 /// them with `opts.force`), checking first that every program exists.
-/// Jobs with equal hashes run once.
+/// Jobs with equal hashes run once. Only one batch at a time may run the
+/// jobs of one manifest folder ([`LOCK_FILE`]).
 /// After a job's commands end, `read(job, job_dir, how)` turns its outputs
 /// into a [`CachedResult`] (or says why it failed; its `runner_wall_s` is
 /// set by the runner); a successful result is
@@ -680,6 +717,7 @@ pub fn run_manifest<R>(
 where
     R: Fn(&ManifestJob, &Path, &CommandsEnded) -> Result<CachedResult, String> + Sync,
 {
+    let _lock = BatchLock::acquire(&Manifest::base_dir(manifest_path))?;
     let all = runner_jobs(manifest, manifest_path);
     let mut summary = BatchSummary::default();
     let mut todo = Vec::new();

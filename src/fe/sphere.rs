@@ -147,7 +147,7 @@ mod tests {
     fn sphere_field_is_zero_at_the_origin_and_parabolic_nearby() {
         let hf = sphere_height_field(1e-3, 2e-4, 41);
         let c = 20 * 41 + 20;
-        assert_eq!(hf.height_m[c], 0.0);
+        assert!(hf.height_m[c].abs() < 1e-15, "{}", hf.height_m[c]);
         // ρ = 1e-4 m: R − √(R² − ρ²) ≈ ρ²/(2R) = 5e-6 m
         let h = sphere_height_m(1e-3, 1e-4);
         assert!((h - 5e-6).abs() < 1e-8, "{h}");

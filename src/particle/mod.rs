@@ -11,6 +11,7 @@ mod heightfield;
 pub mod io;
 mod mesh;
 pub mod plot;
+pub mod shapes;
 pub mod support;
 
 pub use heightfield::lower_surface_height_field;

@@ -299,6 +299,16 @@ fn search(
     let spacing = (4.0 * std::f64::consts::PI / n as f64).sqrt();
     // Merge clusters of detections (index sum), if asked.
     let detections = merge_clusters(&grid, &h, detections, opt.merge_angle_rad, &mut stats);
+    // Detections come in antipodal pairs (grid points 2k and 2k + 1 are
+    // antipodes and h_p is even): refine one member of each pair, so that
+    // the closed set has exactly the detected Morse count even where the two
+    // members would refine to different, nearby critical points.
+    let detected: std::collections::HashSet<(usize, CriticalKind)> =
+        detections.iter().copied().collect();
+    let detections: Vec<(usize, CriticalKind)> = detections
+        .into_iter()
+        .filter(|&(i, k)| i % 2 == 0 || !detected.contains(&(i ^ 1, k)))
+        .collect();
     // Refine.
     let mut reps: Vec<(Vector3<f64>, CriticalKind)> = Vec::new();
     for &(i, kind) in &detections {
@@ -486,63 +496,114 @@ fn refine(
     let mut s = spacing / 2.0;
     let mut hint = hint;
     let scale = hull.radius_m;
-    for _ in 0..80 {
-        let (t, b) = active_sets(hull, &c, 2.0 * scale * (K as f64) * s);
-        if t.len() * b.len() <= 36 || s < 1e-11 {
-            break;
+    for _attempt in 0..4 {
+        let mut settled = false;
+        for _ in 0..200 {
+            if settled || s < 1e-11 {
+                let (t, b) = active_sets(hull, &c, 2.0 * scale * (K as f64) * s);
+                if t.len() * b.len() <= 36 || s < 1e-11 {
+                    break;
+                }
+            }
+            settled = zoom_step(hull, &mut c, &mut s, kind, &mut hint);
         }
-        // Local grid in the tangent plane.
-        let (e1, e2) = tangent_basis(&c);
-        let w = (2 * K + 1) as usize;
-        let mut hv = vec![0.0; w * w];
-        let mut pts = vec![Vector3::zeros(); w * w];
-        for j in -K..=K {
-            for i in -K..=K {
-                let k = ((j + K) as usize) * w + (i + K) as usize;
-                pts[k] = (c + e1 * (i as f64 * s) + e2 * (j as f64 * s)).normalize();
-                hv[k] = hull.height_m(&pts[k], &mut hint);
+        if let Some(r) = enumerate_near(hull, &c, 2.0 * (K as f64) * s, kind) {
+            return Some(r);
+        }
+        s /= 4.0;
+    }
+    None
+}
+
+/// One step of the local search on a (2K+1)² tangent-plane grid of spacing
+/// `s` around `c`. Extrema: pattern search (move to the patch's extreme; halve
+/// `s` when that is the centre). Saddles: move to the discrete saddle nearest
+/// to the centre and halve `s`. Returns whether `c` was already the best
+/// point at this scale (settled).
+fn zoom_step(
+    hull: &ConvexSupport,
+    c: &mut Vector3<f64>,
+    s: &mut f64,
+    kind: CriticalKind,
+    hint: &mut [usize; 2],
+) -> bool {
+    const K: i32 = 4;
+    let (e1, e2) = tangent_basis(c);
+    let w = (2 * K + 1) as usize;
+    let idx = |i: i32, j: i32| ((j + K) as usize) * w + (i + K) as usize;
+    let mut hv = vec![0.0; w * w];
+    let mut pts = vec![Vector3::zeros(); w * w];
+    for j in -K..=K {
+        for i in -K..=K {
+            let k = idx(i, j);
+            pts[k] = (*c + e1 * (i as f64 * *s) + e2 * (j as f64 * *s)).normalize();
+            hv[k] = hull.height_m(&pts[k], hint);
+        }
+    }
+    let centre = idx(0, 0);
+    match kind {
+        CriticalKind::Max | CriticalKind::Min => {
+            let better = |a: usize, b: usize| {
+                if kind == CriticalKind::Max {
+                    higher(&hv, a, b)
+                } else {
+                    higher(&hv, b, a)
+                }
+            };
+            // Prefer the centre on ties (h equal): compare values first.
+            let mut best = centre;
+            for k in 0..w * w {
+                if hv[k] != hv[best] && better(k, best) {
+                    best = k;
+                }
+            }
+            if best == centre {
+                *s /= 2.0;
+                true
+            } else {
+                *c = pts[best];
+                false
             }
         }
-        const RING: [(i32, i32); 6] = [(1, 0), (1, 1), (0, 1), (-1, 0), (-1, -1), (0, -1)];
-        let mut best: Option<(i32, usize)> = None;
-        for j in 1 - K..K {
-            for i in 1 - K..K {
-                let k = ((j + K) as usize) * w + (i + K) as usize;
-                let ring = RING.iter().map(|&(di, dj)| {
-                    let q = ((j + dj + K) as usize) * w + (i + di + K) as usize;
-                    higher(&hv, q, k)
-                });
-                if let Some((kd, _)) = classify_ring(ring) {
-                    if kd == kind {
-                        let d = i * i + j * j;
-                        if best.is_none_or(|(bd, _)| d < bd) {
-                            best = Some((d, k));
+        _ => {
+            const RING: [(i32, i32); 6] = [(1, 0), (1, 1), (0, 1), (-1, 0), (-1, -1), (0, -1)];
+            let mut best: Option<(i32, usize)> = None;
+            for j in 1 - K..K {
+                for i in 1 - K..K {
+                    let k = idx(i, j);
+                    let ring = RING
+                        .iter()
+                        .map(|&(di, dj)| higher(&hv, idx(i + di, j + dj), k));
+                    if let Some((kd, _)) = classify_ring(ring) {
+                        if kd == kind {
+                            let d = i * i + j * j;
+                            if best.is_none_or(|(bd, _)| d < bd) {
+                                best = Some((d, k));
+                            }
                         }
                     }
                 }
             }
-        }
-        match best {
-            Some((_, k)) => {
-                c = pts[k];
-                s /= 2.0;
+            let settled = matches!(best, Some((0, _)));
+            if let Some((_, k)) = best {
+                *c = pts[k];
             }
-            None => {
-                // No such point inside the patch: move to the patch's most
-                // extreme point (extrema) or just zoom (saddles).
-                let k = match kind {
-                    CriticalKind::Max => (0..w * w).max_by(|&a, &b| hv[a].total_cmp(&hv[b])),
-                    CriticalKind::Min => (0..w * w).min_by(|&a, &b| hv[a].total_cmp(&hv[b])),
-                    _ => None,
-                };
-                match k {
-                    Some(k) => c = pts[k],
-                    None => s /= 2.0,
-                }
-            }
+            *s /= 2.0;
+            settled
         }
     }
-    let rho = 2.0 * (K as f64) * s;
+}
+
+/// The exact critical point of `kind` nearest to `c` (within 2ρ) among the
+/// configurations of the hull vertices nearly active within angle ρ of c.
+fn enumerate_near(
+    hull: &ConvexSupport,
+    c: &Vector3<f64>,
+    rho: f64,
+    kind: CriticalKind,
+) -> Option<Vector3<f64>> {
+    let scale = hull.radius_m;
+    let c = *c;
     let (t, b) = active_sets(hull, &c, 2.0 * scale * rho + 1e-12 * scale);
     let mut best: Option<(f64, Vector3<f64>)> = None;
     let mut consider = |r: Vector3<f64>| {

@@ -12,9 +12,13 @@
 //!   support points. With no FE runs at hand this uses the analytic contact
 //!   model (labelled `analytic` in the table): the direct curve at r is
 //!   Eq. 1 with the exact h_p(r) and the paraboloid-fit face radii at ±r.
-//! * **Integrator tolerance** (rtol ladder on a fixed scene): error of the
-//!   mean and standard deviation of F_N and of the mean h0 against the
-//!   tightest rtol.
+//! * **Integrator tolerance** (rtol ladder on a fixed scene), two ways:
+//!   on the trajectory over a short horizon (max |h0(t) − h0_ref(t)|), where
+//!   the runs still follow the same path, and on the statistics of a longer
+//!   run (mean and standard deviation of F_N, mean h0) — the particle
+//!   dynamics is chaotic, so statistics of a finite run differ between
+//!   tolerances by trajectory divergence plus sampling noise, not by
+//!   integration error alone.
 //! * **Topography resolution**: processed fraction and maximum depth
 //!   against the finest grid, for the same particle tracks.
 
@@ -211,7 +215,7 @@ pub fn rtol_rows(runs: &[(f64, RunStats)], scene: &str) -> Vec<KnobRow> {
             let e_std = rel_err(s.fn_std_n, reference.fn_std_n);
             let e_h0 = rel_err(s.h0_mean_m, reference.h0_mean_m);
             KnobRow {
-                knob: "integrator rtol".into(),
+                knob: "integrator rtol (statistics)".into(),
                 setting: format!("{rtol:.0e}"),
                 error: Some(e_mean.max(e_std).max(e_h0)),
                 error_measure: "max rel. error of mean F_N, std F_N, mean h0".into(),
@@ -223,6 +227,38 @@ pub fn rtol_rows(runs: &[(f64, RunStats)], scene: &str) -> Vec<KnobRow> {
                     s.h0_mean_m * 1e3,
                     s.steps
                 ),
+            }
+        })
+        .collect()
+}
+
+/// Rows of the rtol knob measured on the trajectory over a short horizon
+/// (before the chaotic particle dynamics lets runs at different
+/// tolerances drift apart): `runs` holds (rtol, h0 at the common uniform
+/// output times, wall time, steps); the error is
+/// `max_t |h0(t) − h0_ref(t)| / mean h0_ref` against the smallest rtol.
+pub fn rtol_trajectory_rows(runs: &[(f64, Vec<f64>, f64, u64)], scene: &str) -> Vec<KnobRow> {
+    let Some(reference) = runs.iter().min_by(|a, b| a.0.total_cmp(&b.0)) else {
+        return Vec::new();
+    };
+    let h_ref = &reference.1;
+    let scale = h_ref.iter().sum::<f64>() / h_ref.len().max(1) as f64;
+    let mut sorted: Vec<&(f64, Vec<f64>, f64, u64)> = runs.iter().collect();
+    sorted.sort_by(|a, b| b.0.total_cmp(&a.0));
+    sorted
+        .iter()
+        .map(|(rtol, h, wall, steps)| {
+            let n = h.len().min(h_ref.len());
+            let e = (0..n)
+                .map(|i| (h[i] - h_ref[i]).abs())
+                .fold(0.0, f64::max);
+            KnobRow {
+                knob: "integrator rtol (trajectory)".into(),
+                setting: format!("{rtol:.0e}"),
+                error: Some(e / scale),
+                error_measure: "max_t |h0(t) − h0_ref(t)| / mean h0_ref".into(),
+                wall_time_s: Some(*wall),
+                note: format!("{scene}; max |Δh0| = {:.3e} µm, {n} output times, {steps} steps", e * 1e6),
             }
         })
         .collect()
@@ -282,8 +318,12 @@ pub fn topography_rows(runs: &[TopoStats], tracks: &str) -> Vec<KnobRow> {
 /// in `extra_pairs`, an analytic library of `particle` (scene materials and
 /// effects) is interpolated at `n_test` seeded uniform random orientations
 /// and compared with the direct analytic curve there (module docs). The
-/// error is the mean relative force error at the gap that the direct curve
-/// gives for 300 N: |F*_load(h(300 N)) − 300 N| / 300 N. `per_job_s`, when
+/// error is the mean over the test orientations of
+/// `max_F |h*(F) − h(F)| / h_p(r)` (the curve's gap-height error relative
+/// to the particle height); the note adds the mean relative force error at
+/// the gap that the direct curve gives for 300 N,
+/// |F*_load(h(300 N)) − 300 N| / 300 N (gap errors of µm are large force
+/// errors on these stiff curves). `per_job_s`, when
 /// known (from an FE library's provenance), turns the number of FE jobs
 /// (2 per orientation: copper and steel) into an estimated FE wall time;
 /// otherwise the wall time is that of building the analytic library.
@@ -312,14 +352,16 @@ pub fn orientation_rows(
             Vector3::new(rho * phi.cos(), rho * phi.sin(), z)
         })
         .collect();
-    // Direct curves at the test orientations: exact h_p, fitted radii.
-    let direct: Vec<(f64, f64)> = tests
+    // Direct curves at the test orientations: exact h_p, fitted radii;
+    // (h_p, h(F_ref), h(F) on the force grid).
+    let direct: Vec<(f64, f64, Vec<f64>)> = tests
         .iter()
         .map(|r| {
             let h_p = particle.height_m(r);
             let rb = an::face_radius_m(&particle.vertices_body_m, &(-r));
             let rt = an::face_radius_m(&particle.vertices_body_m, r);
-            (h_p, h_p - disc.depth_m(rb, F_REF_N) - spec.depth_m(rt, F_REF_N))
+            let h = |f: f64| h_p - disc.depth_m(rb, f) - spec.depth_m(rt, f);
+            (h_p, h(F_REF_N), grid.iter().map(|&f| h(f)).collect())
         })
         .collect();
     let mut rows = Vec::new();
@@ -357,16 +399,22 @@ pub fn orientation_rows(
             }
         })?;
         let build_s = t0.elapsed().as_secs_f64();
-        let (mut e_force, mut e_h0, mut e_force_max) = (0.0, 0.0, 0.0f64);
+        let (mut e_force, mut e_h0, mut e_curve, mut e_curve_max) = (0.0, 0.0, 0.0, 0.0f64);
         let mut hint = 0usize;
-        for (r, (h_p, h_ref)) in tests.iter().zip(&direct) {
+        for (r, (h_p, h_ref, h_grid)) in tests.iter().zip(&direct) {
             let c = table.curve_at(r, &mut hint);
             let mut seg = 0usize;
             let f = c.force_load_n(*h_ref, &mut seg).force_n;
-            let ef = ((f - F_REF_N) / F_REF_N).abs();
-            e_force += ef;
-            e_force_max = e_force_max.max(ef);
+            e_force += ((f - F_REF_N) / F_REF_N).abs();
             e_h0 += (c.h0_m() - h_p).abs();
+            let worst = grid
+                .iter()
+                .zip(h_grid)
+                .map(|(&f, &h)| (c.h_star_m(f).0 - h).abs())
+                .fold(0.0, f64::max)
+                / h_p;
+            e_curve += worst;
+            e_curve_max = e_curve_max.max(worst);
         }
         let n = tests.len().max(1) as f64;
         let n_orient = lib.orientations.len();
@@ -383,13 +431,17 @@ pub fn orientation_rows(
         rows.push(KnobRow {
             knob: "support orientations".into(),
             setting: format!("+{k} pairs ({n_orient})"),
-            error: Some(e_force / n),
-            error_measure: format!("mean rel. force error at h(300 N), {} random orientations", tests.len()),
+            error: Some(e_curve / n),
+            error_measure: format!(
+                "mean of max_F |h*(F) − h(F)| / h_p over {} random orientations",
+                tests.len()
+            ),
             wall_time_s: wall,
             note: format!(
-                "ANALYTIC contact model (no FE runs); max force error {:.2e}, mean |h*(0) − h_p| = {:.2} µm; {cost_note}",
-                e_force_max,
-                e_h0 / n * 1e6
+                "ANALYTIC contact model (no FE runs); worst orientation {:.2e}; mean |h*(0) − h_p| = {:.1} µm; mean rel. force error at h(300 N) = {:.2}; {cost_note}",
+                e_curve_max,
+                e_h0 / n * 1e6,
+                e_force / n
             ),
         });
     }
@@ -424,7 +476,7 @@ pub fn markdown_table(rows: &[KnobRow]) -> String {
 
 /// Writes `dir/accuracy.md` (title, `preamble`, the table), `accuracy.json`
 /// and `accuracy.png` (error vs wall time, log–log, one series per knob;
-/// the references, with error 0, sit on the bottom edge). Returns the
+/// the references, with error 0, are in the table only). Returns the
 /// table text.
 pub fn write_accuracy(
     dir: &Path,
@@ -457,10 +509,12 @@ fn draw_accuracy_png(path: &Path, rows: &[KnobRow]) -> Result<(), AccuracyError>
         path: path.to_owned(),
         reason: e,
     };
+    // The references (error 0) cannot sit on a log axis: they are in the
+    // table only.
     let pts: Vec<(&str, f64, f64, &str)> = rows
         .iter()
         .filter_map(|r| Some((r.knob.as_str(), r.wall_time_s?, r.error?, r.setting.as_str())))
-        .filter(|p| p.1 > 0.0)
+        .filter(|p| p.1 > 0.0 && p.2 > 0.0)
         .collect();
     let positive: Vec<f64> = pts.iter().map(|p| p.2).filter(|e| *e > 0.0).collect();
     let e_lo = positive.iter().copied().fold(f64::INFINITY, f64::min);
@@ -490,12 +544,22 @@ fn draw_accuracy_png(path: &Path, rows: &[KnobRow]) -> Result<(), AccuracyError>
         .configure_mesh()
         .x_desc("wall time / s")
         .y_desc("relative error vs finest")
+        .x_label_formatter(&|x| format!("{x:.0e}"))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
         .draw()
         .map_err(|e| err(e.to_string()))?;
     let mut knobs: Vec<&str> = pts.iter().map(|p| p.0).collect();
     knobs.dedup();
     for (i, knob) in knobs.iter().enumerate() {
-        let colour = Palette99::pick(i).to_rgba();
+        const COLOURS: [RGBColor; 6] = [
+            RGBColor(31, 119, 180),
+            RGBColor(214, 39, 40),
+            RGBColor(44, 160, 44),
+            RGBColor(148, 103, 189),
+            RGBColor(255, 127, 14),
+            RGBColor(23, 190, 207),
+        ];
+        let colour = COLOURS[i % COLOURS.len()].to_rgba();
         let series: Vec<(f64, f64)> = pts
             .iter()
             .filter(|p| p.0 == *knob)
@@ -515,13 +579,14 @@ fn draw_accuracy_png(path: &Path, rows: &[KnobRow]) -> Result<(), AccuracyError>
                 .draw_series(std::iter::once(Text::new(
                     p.3.to_string(),
                     (p.1, y),
-                    ("sans-serif", 13).into_font(),
+                    ("sans-serif", 11).into_font(),
                 )))
                 .map_err(|e| err(e.to_string()))?;
         }
     }
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()

@@ -336,7 +336,7 @@ pub fn write_report(
         let _ = writeln!(
             factor_sections,
             "### Factor {}\n\n![{}]({})\n\nPooled over every seed; violin = Gaussian kernel density \
-             (Silverman bandwidth), box = quartiles, whiskers = min/max, dot = mean.\n",
+             (Silverman bandwidth, trimmed at min/max), box = quartiles, whiskers = min/max, dot = mean.\n",
             f.label(),
             f.tag(),
             png.file_name().unwrap_or_default().to_string_lossy()
@@ -603,9 +603,15 @@ fn draw_factor_png(
             let dmax = dens.iter().copied().fold(0.0, f64::max);
             if dmax > 0.0 {
                 let w = 0.4 / dmax;
-                let mut poly: Vec<(f64, f64)> =
-                    pts.iter().zip(&dens).map(|(y, p)| (x - p * w, *y)).collect();
-                poly.extend(pts.iter().zip(&dens).rev().map(|(y, p)| (x + p * w, *y)));
+                // Trimmed at the data's min and max (no density beyond them).
+                let kept: Vec<(f64, f64)> = pts
+                    .iter()
+                    .zip(&dens)
+                    .filter(|(y, _)| **y >= s.min && **y <= s.max)
+                    .map(|(y, p)| (*y, *p))
+                    .collect();
+                let mut poly: Vec<(f64, f64)> = kept.iter().map(|(y, p)| (x - p * w, *y)).collect();
+                poly.extend(kept.iter().rev().map(|(y, p)| (x + p * w, *y)));
                 chart
                     .draw_series(std::iter::once(Polygon::new(poly, BLUE.mix(0.25))))
                     .map_err(|e| err(e.to_string()))?;

@@ -33,30 +33,30 @@ pub enum PipelineError {
     #[error(transparent)]
     Resolve(#[from] ResolveError),
     /// The library cannot be turned into an evaluation table.
-    #[error("scene {scene}: curve library {label}: {source}")]
+    #[error("scene {scene}: curve library {label}: {cause}")]
     Table {
         /// Scene name.
         scene: String,
         /// Library label.
         label: String,
         /// The cause.
-        source: crate::curves::CurveError,
+        cause: crate::curves::CurveError,
     },
     /// The dynamics failed.
-    #[error("scene {scene}: dynamics: {source}")]
+    #[error("scene {scene}: dynamics: {cause}")]
     Dynamics {
         /// Scene name.
         scene: String,
         /// The cause.
-        source: DynamicsError,
+        cause: DynamicsError,
     },
     /// The topography failed.
-    #[error("scene {scene}: topography: {source}")]
+    #[error("scene {scene}: topography: {cause}")]
     Topography {
         /// Scene name.
         scene: String,
         /// The cause.
-        source: TopographyError,
+        cause: TopographyError,
     },
     /// An FE command started by `--run-fe` failed.
     #[error("scene {scene}: `{command}` failed: {reason}")]
@@ -69,12 +69,12 @@ pub enum PipelineError {
         reason: String,
     },
     /// Writing a file failed.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 
@@ -128,9 +128,9 @@ pub struct SceneRun {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> PipelineError + '_ {
-    move |source| PipelineError::Io {
+    move |cause| PipelineError::Io {
         path: path.to_owned(),
-        source,
+        cause,
     }
 }
 
@@ -187,15 +187,15 @@ pub fn run_scene(scene: &Scene, out_dir: &Path, opts: &RunOptions) -> Result<Sce
         eprintln!("warning: scene {name}: particle: {w}");
     }
     let lib = resolve_library(scene, &particle, opts)?;
-    let table = CurveTable::new(&lib.library, &lib.label).map_err(|source| PipelineError::Table {
+    let table = CurveTable::new(&lib.library, &lib.label).map_err(|cause| PipelineError::Table {
         scene: name.clone(),
         label: lib.label.clone(),
-        source,
+        cause,
     })?;
     let cfg = scene.sim_config();
-    let sim = crate::dynamics::simulate(&cfg, &table).map_err(|source| PipelineError::Dynamics {
+    let sim = crate::dynamics::simulate(&cfg, &table).map_err(|cause| PipelineError::Dynamics {
         scene: name.clone(),
-        source,
+        cause,
     })?;
 
     let lib_bytes = match &lib.path {
@@ -222,9 +222,9 @@ pub fn run_scene(scene: &Scene, out_dir: &Path, opts: &RunOptions) -> Result<Sce
             .into_iter()
             .filter(|s| s.t_s >= t_settle)
             .collect();
-        let topo_err = |source| PipelineError::Topography {
+        let topo_err = |cause| PipelineError::Topography {
             scene: name.clone(),
-            source,
+            cause,
         };
         let map = crate::topography::stamp_tracks(
             &scene.topography_config(),
@@ -371,9 +371,9 @@ fn write_dynamics(
     files.push(p);
     if fx.contains(Effect::Plots) {
         let p = dir.join("timeseries.png");
-        output::plot_timeseries(sim, &p).map_err(|source| PipelineError::Dynamics {
+        output::plot_timeseries(sim, &p).map_err(|cause| PipelineError::Dynamics {
             scene: scene.name.clone(),
-            source,
+            cause,
         })?;
         files.push(p);
     }

@@ -12,7 +12,9 @@
 //!   orientation pairs. When it is missing the error gives the exact
 //!   `tribo fe-prepare … && tribo fe-run …` commands ([`FeCommands`]).
 //! * absent: [`super::DEFAULT_LIBRARY`] for the example particle with the
-//!   SPEC materials, the full plastic model and no extra pairs; otherwise
+//!   SPEC materials, the full plastic model and no extra pairs (or, when
+//!   that file is missing, the FE pipeline's library if it exists; if
+//!   neither exists the commands that write the shipped file); otherwise
 //!   `"fe"`.
 //!
 //! The FE pipeline computes the SPEC §1.2 materials only, so `"fe"` (and
@@ -36,12 +38,12 @@ pub enum ResolveError {
         reason: String,
     },
     /// The library file could not be read or is invalid.
-    #[error("scene {scene}: curve library: {source}")]
+    #[error("scene {scene}: curve library: {cause}")]
     Library {
         /// Scene name.
         scene: String,
         /// The cause.
-        source: crate::curves::CurveError,
+        cause: crate::curves::CurveError,
     },
     /// The library does not belong to the scene's particle or settings.
     #[error("scene {scene}: curve library {path} does not fit: {reason}")]
@@ -123,12 +125,7 @@ pub fn particle(scene: &Scene) -> Result<(Particle, Vec<String>), ResolveError> 
         reason,
     };
     match scene.particle.kind {
-        ParticleKind::Example => {
-            // TEMPORARY until Particle::builtin_example lands.
-            let (v, t) = crate::particle::example::generate_example_mesh();
-            Particle::from_indexed("example", Path::new("<example>"), v, t)
-                .map_err(|e| err(e.to_string()))
-        }
+        ParticleKind::Example => Ok((Particle::builtin_example(), Vec::new())),
         ParticleKind::Mesh => {
             let path = scene
                 .particle
@@ -154,10 +151,20 @@ pub fn particle(scene: &Scene) -> Result<(Particle, Vec<String>), ResolveError> 
     }
 }
 
+/// `p` under `root` (`p` itself for root `.`, for readable messages;
+/// absolute paths unchanged).
+pub fn rooted(root: &Path, p: &Path) -> PathBuf {
+    if root == Path::new(".") || p.is_absolute() {
+        p.to_owned()
+    } else {
+        root.join(p)
+    }
+}
+
 /// Where the FE pipeline writes the library of `particle_name` at `level`
 /// with `backend` under the project root `root`.
 pub fn fe_library_path(root: &Path, particle_name: &str, level: &str, backend: &str) -> PathBuf {
-    root.join("results")
+    rooted(root, Path::new("results"))
         .join(crate::fe::prepare::folder_name(particle_name))
         .join(format!("{level}-{backend}"))
         .join("library.json")
@@ -165,7 +172,15 @@ pub fn fe_library_path(root: &Path, particle_name: &str, level: &str, backend: &
 
 /// The `fe-prepare` / `fe-run` commands of a scene (mesh particles by
 /// path, the example by `--builtin example`), `jobs` FE jobs at a time.
-pub fn fe_commands(scene: &Scene, particle: &Particle, root: &Path, jobs: usize) -> FeCommands {
+/// With `library_out` the library is written there (`fe-run --library`)
+/// instead of the FE pipeline's default place.
+pub fn fe_commands(
+    scene: &Scene,
+    particle: &Particle,
+    root: &Path,
+    jobs: usize,
+    library_out: Option<&Path>,
+) -> FeCommands {
     let mut prepare = vec!["fe-prepare".to_string()];
     match (&scene.particle.kind, &scene.particle.path) {
         (ParticleKind::Mesh, Some(p)) => prepare.push(p.display().to_string()),
@@ -181,18 +196,20 @@ pub fn fe_commands(scene: &Scene, particle: &Particle, root: &Path, jobs: usize)
         "--out".into(),
         root.display().to_string(),
     ]);
-    let manifest = root
-        .join("solver_decks")
+    let manifest = rooted(root, Path::new("solver_decks"))
         .join(crate::fe::prepare::folder_name(&particle.name))
         .join(format!("{}-{}", scene.fe.level, scene.fe.backend.name()))
         .join(crate::fe::manifest::MANIFEST_FILE);
-    let run = vec![
+    let mut run = vec![
         "fe-run".into(),
         "--manifest".into(),
         manifest.display().to_string(),
         "--jobs".into(),
         jobs.to_string(),
     ];
+    if let Some(l) = library_out {
+        run.extend(["--library".into(), l.display().to_string()]);
+    }
     FeCommands { prepare, run }
 }
 
@@ -211,8 +228,9 @@ pub enum LibraryChoice {
     Analytic,
     /// Load this file (given by the scene or the shipped default).
     File(PathBuf),
-    /// The FE pipeline's library at this path.
-    Fe(PathBuf),
+    /// The FE pipeline's library at this path; when it is missing, the
+    /// commands write it to the second path if given (the shipped default).
+    Fe(PathBuf, Option<PathBuf>),
 }
 
 /// Decides where the library comes from (module docs); `root` is the
@@ -257,13 +275,23 @@ pub fn library_choice(
                 });
             }
             need_fe_compatible("the FE pipeline")?;
-            Ok(LibraryChoice::Fe(fe_path()))
+            Ok(LibraryChoice::Fe(fe_path(), None))
         }
-        Some(path) => Ok(LibraryChoice::File(root.join(path))),
+        Some(path) => Ok(LibraryChoice::File(rooted(root, Path::new(path)))),
         None => {
             if scene.particle.kind == ParticleKind::Example && scene.fe.extra_pairs == 0 {
                 need_fe_compatible(DEFAULT_LIBRARY)?;
-                Ok(LibraryChoice::File(root.join(DEFAULT_LIBRARY)))
+                let shipped = rooted(root, Path::new(DEFAULT_LIBRARY));
+                let fe = fe_path();
+                if shipped.exists() || !fe.exists() {
+                    if shipped.exists() {
+                        Ok(LibraryChoice::File(shipped))
+                    } else {
+                        Ok(LibraryChoice::Fe(shipped.clone(), Some(shipped)))
+                    }
+                } else {
+                    Ok(LibraryChoice::Fe(fe, None))
+                }
             } else if scene.particle.kind == ParticleKind::Sphere {
                 Err(ResolveError::Unsupported {
                     scene: scene.name.clone(),
@@ -272,7 +300,7 @@ pub fn library_choice(
                 })
             } else {
                 need_fe_compatible("the FE pipeline")?;
-                Ok(LibraryChoice::Fe(fe_path()))
+                Ok(LibraryChoice::Fe(fe_path(), None))
             }
         }
     }
@@ -289,12 +317,12 @@ pub fn library(
     match library_choice(scene, particle, root)? {
         LibraryChoice::Analytic => analytic_library(scene, particle),
         LibraryChoice::File(path) => load_checked(scene, particle, &path, false),
-        LibraryChoice::Fe(path) => {
+        LibraryChoice::Fe(path, out) => {
             if !path.exists() {
                 return Err(ResolveError::FeMissing {
                     scene: scene.name.clone(),
                     library: path,
-                    commands: fe_commands(scene, particle, root, fe_jobs),
+                    commands: fe_commands(scene, particle, root, fe_jobs, out.as_deref()),
                 });
             }
             load_checked(scene, particle, &path, true)
@@ -308,9 +336,9 @@ fn load_checked(
     path: &Path,
     check_extra: bool,
 ) -> Result<ResolvedLibrary, ResolveError> {
-    let library = CurveLibrary::load(path).map_err(|source| ResolveError::Library {
+    let library = CurveLibrary::load(path).map_err(|cause| ResolveError::Library {
         scene: scene.name.clone(),
-        source,
+        cause,
     })?;
     let mismatch = |reason: String| ResolveError::Mismatch {
         scene: scene.name.clone(),
@@ -406,9 +434,9 @@ pub fn analytic_library(
         }
     };
     let library = analytic::library(&supports, &disc, &spec, &grid, &shape, &particle.hash)
-        .map_err(|source| ResolveError::Library {
+        .map_err(|cause| ResolveError::Library {
             scene: scene.name.clone(),
-            source,
+            cause,
         })?;
     Ok(ResolvedLibrary {
         label: format!("analytic (NOT FE): {shape}"),

@@ -37,7 +37,6 @@ use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU32, Ordering};
 use stamp::{GridGeom, Pose, Scratch};
 
 /// One particle at one output time (the dynamics stage's export).
@@ -389,24 +388,28 @@ impl DepthMap {
             }
         }
         let g = self.geom();
-        let grid: Vec<AtomicU32> = self
-            .depth_m
-            .iter()
-            .map(|d| AtomicU32::new(d.to_bits()))
-            .collect();
         let max_step_m = self.config.substep_fraction * g.dx_m.min(g.dy_m);
-        let stats = items
-            .par_iter()
-            .with_min_len(4)
-            .fold(
-                || Scratch::new(hull),
-                |mut sc, &(a, b, include_end)| {
+        let cap_fraction = self.config.substep_cap_fraction;
+        // One private grid per worker (at most 8: memory), work items dealt
+        // round-robin so that each worker gets a mix of particles; merged by
+        // pointwise max (order-independent, exact).
+        let n_workers = rayon::current_num_threads().clamp(1, 8).min(items.len().max(1));
+        let base = std::mem::take(&mut self.depth_m);
+        let results: Vec<(Vec<f32>, StampStats)> = (0..n_workers)
+            .into_par_iter()
+            .map(|w| {
+                let mut grid = if w == 0 {
+                    base.clone()
+                } else {
+                    vec![0.0f32; base.len()]
+                };
+                let mut sc = Scratch::new(hull);
+                for &(a, b, include_end) in items.iter().skip(w).step_by(n_workers) {
                     let (pa, pb) = (pose(a), pose(b));
-                    // The climb to the top vertex starts from this thread's last top.
                     if a == b {
                         sc.stats.n_segments += 1;
                         stamp::stamp_pose(
-                            &grid,
+                            &mut grid,
                             &g,
                             hull,
                             &mut sc,
@@ -416,28 +419,39 @@ impl DepthMap {
                         );
                     } else {
                         stamp::stamp_segment(
-                            &grid,
+                            &mut grid,
                             &g,
                             hull,
                             &mut sc,
                             &pa,
                             &pb,
                             max_step_m,
-                            self.config.substep_cap_fraction,
+                            cap_fraction,
                             include_end,
                         );
                     }
-                    sc
-                },
-            )
-            .map(|sc| sc.stats)
-            .reduce(StampStats::default, |mut x, y| {
-                x.add(&y);
-                x
-            });
-        for (d, a) in self.depth_m.iter_mut().zip(&grid) {
-            *d = f32::from_bits(a.load(Ordering::Relaxed));
+                }
+                (grid, sc.stats)
+            })
+            .collect();
+        let mut stats = StampStats::default();
+        let mut grids = Vec::with_capacity(results.len());
+        for (grid, st) in results {
+            stats.add(&st);
+            grids.push(grid);
         }
+        let mut merged = grids.pop().unwrap_or(base);
+        for other in &grids {
+            merged
+                .par_chunks_mut(1 << 16)
+                .zip(other.par_chunks(1 << 16))
+                .for_each(|(m, o)| {
+                    for (a, b) in m.iter_mut().zip(o) {
+                        *a = a.max(*b);
+                    }
+                });
+        }
+        self.depth_m = merged;
         self.stats.add(&stats);
         Ok(())
     }

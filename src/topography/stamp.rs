@@ -12,14 +12,13 @@
 //!    imprint `e = min_up(plane) ` (checked against the downward planes, if
 //!    any) and an atomic `max` into the grid.
 //!
-//! The grid holds f32 bit patterns in `AtomicU32`: for non-negative floats the
-//! bit pattern orders like the value, so `fetch_max` on the bits is a max on
-//! the depths. Max is order-independent, so the result does not depend on
-//! how rayon schedules the work.
+//! Each worker thread stamps into its own copy of the grid (plain stores, no
+//! atomics); the copies are merged by a pointwise max. Max is associative,
+//! commutative and exact, so the result does not depend on how the work is
+//! split or scheduled.
 
 use super::hull::ParticleHull;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
-use std::sync::atomic::{AtomicU32, Ordering};
 
 /// Regular cell-centred grid over the footprint.
 #[derive(Debug, Clone, Copy)]
@@ -116,6 +115,29 @@ impl Scratch {
     }
 }
 
+/// `ceil` without a libm call (the default x86-64 target has no SSE4.1
+/// rounding instruction); exact for |v| < 2⁶².
+#[inline(always)]
+fn fast_ceil(v: f64) -> f64 {
+    let t = v as i64 as f64;
+    if t < v {
+        t + 1.0
+    } else {
+        t
+    }
+}
+
+/// `floor` without a libm call; exact for |v| < 2⁶².
+#[inline(always)]
+fn fast_floor(v: f64) -> f64 {
+    let t = v as i64 as f64;
+    if t > v {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// Index slack (in cells) of the raster bounds against round-off: points on
 /// a shared triangle edge are covered by both triangles (same value there).
 const INDEX_SLACK: f64 = 1e-7;
@@ -133,7 +155,7 @@ const INDEX_SLACK: f64 = 1e-7;
 /// Returns whether a cap was formed (Δz2 > 0); its outline is left in
 /// `sc.cap_pts` for the sub-sampling.
 pub(crate) fn stamp_pose(
-    grid: &[AtomicU32],
+    grid: &mut [f32],
     g: &GridGeom,
     hull: &ParticleHull,
     sc: &mut Scratch,
@@ -320,12 +342,17 @@ pub(crate) fn stamp_pose(
             }
             let poly = &poly[..np];
             let (mut pymin, mut pymax) = (f64::INFINITY, f64::NEG_INFINITY);
-            for q in poly {
+            let mut slope = [0.0f64; 4]; // dX/dY of each polygon edge
+            for (kk, q) in poly.iter().enumerate() {
                 pymin = pymin.min(q[1]);
                 pymax = pymax.max(q[1]);
+                let r = poly[(kk + 1) % np];
+                if r[1] != q[1] {
+                    slope[kk] = (r[0] - q[0]) / (r[1] - q[1]);
+                }
             }
-            let iy_lo = (fy(pymin) - INDEX_SLACK).ceil().max(0.0);
-            let iy_hi = (fy(pymax) + INDEX_SLACK).floor().min(nyf);
+            let iy_lo = fast_ceil(fy(pymin) - INDEX_SLACK).max(0.0);
+            let iy_hi = fast_floor(fy(pymax) + INDEX_SLACK).min(nyf);
             if iy_lo > iy_hi {
                 continue;
             }
@@ -342,7 +369,7 @@ pub(crate) fn stamp_pose(
                             xh = xh.max(a[0].max(b[0]));
                         }
                     } else if (ya <= y && y <= yb) || (yb <= y && y <= ya) {
-                        let x = a[0] + (y - ya) * (b[0] - a[0]) / (yb - ya);
+                        let x = a[0] + (y - ya) * slope[kk];
                         xl = xl.min(x);
                         xh = xh.max(x);
                     }
@@ -350,18 +377,18 @@ pub(crate) fn stamp_pose(
                 if xl > xh {
                     continue; // the row lies within the slack, outside the polygon
                 }
-                let i0 = (fx(xl) - INDEX_SLACK).ceil().max(0.0);
-                let i1 = (fx(xh) + INDEX_SLACK).floor().min(nxf);
+                let i0 = fast_ceil(fx(xl) - INDEX_SLACK).max(0.0);
+                let i1 = fast_floor(fx(xh) + INDEX_SLACK).min(nxf);
                 if i0 > i1 {
                     continue;
                 }
                 let (i0, i1) = (i0 as usize, i1 as usize);
-                let row = &grid[iy * g.nx..(iy + 1) * g.nx];
+                let row = &mut grid[iy * g.nx..(iy + 1) * g.nx];
                 let x0 = g.x0_m + i0 as f64 * g.dx_m - ox;
                 let e0 = p[0][2] + gx * (x0 - p[0][0]) + gy * (y - p[0][1]);
                 let de = gx * g.dx_m;
-                for (j, cell) in row[i0..=i1].iter().enumerate() {
-                    let cur = f32::from_bits(cell.load(Ordering::Relaxed));
+                for (j, cell) in row[i0..=i1].iter_mut().enumerate() {
+                    let cur = *cell;
                     if cur >= dz2_f {
                         continue; // nothing here can be deepened by this stamp
                     }
@@ -372,10 +399,8 @@ pub(crate) fn stamp_pose(
                     }
                     let ef = e.min(dz2_m) as f32;
                     if ef > cur {
-                        let prev = cell.fetch_max(ef.to_bits(), Ordering::Relaxed);
-                        if f32::from_bits(prev) < ef {
-                            n_deep += 1;
-                        }
+                        *cell = ef;
+                        n_deep += 1;
                     }
                 }
             }
@@ -418,7 +443,7 @@ pub(crate) struct Pose {
 /// motion is one stamp at the larger depth.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn stamp_segment(
-    grid: &[AtomicU32],
+    grid: &mut [f32],
     g: &GridGeom,
     hull: &ParticleHull,
     sc: &mut Scratch,

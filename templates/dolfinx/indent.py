@@ -2,6 +2,7 @@
 #
 # Rendered by tribo (src/fe/backend/dolfinx.rs) from templates/dolfinx/indent.py; the same physics,
 # inputs and outputs as templates/freefem/indent.edp (contract: templates/README.md).
+# Job: {{ label }}
 # Units: mm, N, MPa (N/mm²). Run: /usr/bin/python3 indent.py  (serial; mpirun -n N works too).
 #
 # Model
@@ -13,7 +14,8 @@
 #   by the depth d (displacement control). Frictionless penalty contact on the top face:
 #       gap g = H(x, y) − d − u_z  (x, y of the reference configuration),
 #       pressure p = k·max(−g, 0),  k = penalty_factor·E/h_fine,
-#   integrated with a triangle rule on every top facet; H is the bilinear interpolant of the grid,
+#   integrated with a 7-point triangle rule on the facets of the contact face (block.geo's tag 2:
+#   the top, or its square |x|, |y| ≤ C); H is the bilinear interpolant of the grid,
 #   evaluated at those quadrature points once (numpy). Reaction F = ∫ p ds, area = ∫ [g < 0] ds.
 #   The contact residual and tangent are assembled by hand on the top facets (exact P2 traces);
 #   the volume terms by dolfinx forms with quadrature-space coefficients (σ, flow direction, θ).
@@ -21,7 +23,7 @@
 #   predictor, step halving on failure; converged when ‖R‖₂ ≤ newton_rtol·‖f_contact‖₂.
 #   Linear solver: MUMPS Cholesky (PETSc). Stops at the force target or the depth limit.
 # Outputs (written as the run goes): steps.csv `step,d_mm,F_N,area_mm2,newton_its,cutbacks`,
-# status.json (see templates/README.md).
+# status.json (see templates/README.md; the *_s timers of this deck are wall-clock seconds).
 
 import json
 import math
@@ -414,7 +416,8 @@ def tangent(d):
 
 
 def converged(rn, fcn):
-    return math.isfinite(rn) and fcn > 0 and rn <= NEWTON_RTOL * fcn
+    """‖R‖ ≤ rtol·‖f_c‖ (as the FreeFEM deck, with the same floor 1e-12 N when nothing touches)."""
+    return math.isfinite(rn) and rn <= NEWTON_RTOL * max(fcn, 1e-12)
 
 
 def newton(d):

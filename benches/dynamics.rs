@@ -1,0 +1,96 @@
+//! Benchmark of the dynamics model: the paper's test 1 (n_p = 30,
+//! v_T = 0.12 m/s, F_g = 300 N, 0.5 m travel) on the analytic ellipsoid
+//! library, at several tolerances. Prints steps, events, force evaluations
+//! per second and where the time goes. Run: `cargo bench --bench dynamics`.
+
+use nalgebra::Vector3;
+use std::time::Instant;
+use tribo::curves::{analytic, eval::CurveTable};
+use tribo::dynamics::{simulate, SimConfig};
+
+fn main() {
+    let lib = analytic::ellipsoid_library(1.06e-3, 1.6e-3, 2.45e-3, &analytic::default_force_grid_n())
+        .expect("analytic library");
+    let table = CurveTable::new(&lib, "analytic ellipsoid").expect("table");
+    let rtols: Vec<f64> = std::env::var("RTOLS")
+        .ok()
+        .map(|s| s.split(',').map(|x| x.parse().expect("RTOLS: comma-separated numbers")).collect())
+        .unwrap_or_else(|| vec![1e-4, 1e-5, 1e-6]);
+    println!("test 1: n_p = 30, v_T = 0.12 m/s, F_g = 300 N, travel 0.5 m (analytic ellipsoid library)");
+    println!(
+        "{:>8} {:>9} {:>9} {:>8} {:>8} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10}",
+        "rtol", "wall_s", "no_hist_s", "steps", "rejected", "events", "rhs_evals", "Mforce/s", "mean/Fg", "h0_mean_mm", "h0_std_um"
+    );
+    for &rtol in &rtols {
+        let cfg = SimConfig { rtol, ..Default::default() };
+        let t0 = Instant::now();
+        let r = simulate(&cfg, &table).expect("simulate");
+        let wall = t0.elapsed().as_secs_f64();
+        let mut c2 = cfg.clone();
+        c2.effects.particle_histories = false;
+        let t1 = Instant::now();
+        let r2 = simulate(&c2, &table).expect("simulate");
+        let wall2 = t1.elapsed().as_secs_f64();
+        let c = &r.counters;
+        let ts = &r.timeseries;
+        let n = ts.fn_n.len() as f64;
+        let mean = ts.fn_n.iter().sum::<f64>() / n / cfg.f_g_n;
+        let hm = ts.h0_m.iter().sum::<f64>() / n;
+        let hs = (ts.h0_m.iter().map(|h| (h - hm).powi(2)).sum::<f64>() / n).sqrt();
+        println!(
+            "{:>8.0e} {:>9.3} {:>9.3} {:>8} {:>8} {:>10} {:>10} {:>9.2} {:>9.5} {:>10.5} {:>10.3}",
+            rtol,
+            wall,
+            wall2,
+            c.steps_accepted,
+            c.steps_rejected,
+            c.contact_onsets + c.contact_releases + c.footprint_entries + c.footprint_exits + c.reentries,
+            c.rhs_evaluations,
+            c.particle_force_evaluations as f64 / wall2 / 1e6,
+            mean,
+            hm * 1e3,
+            hs * 1e6
+        );
+        assert_eq!(r.timeseries.fn_n, r2.timeseries.fn_n, "histories must not change the result");
+    }
+    // Where the time goes: the cost of one particle force evaluation
+    // (weights with facet hint + inversion) against the whole run.
+    let mut hint = 0;
+    let mut seg = 0;
+    let n_eval = 2_000_000;
+    let t0 = Instant::now();
+    let mut acc = 0.0;
+    for i in 0..n_eval {
+        let phi = i as f64 * 1e-5;
+        let r = Vector3::new(phi.sin() * 0.6, 0.3, phi.cos());
+        let c = table.curve_at(&r, &mut hint);
+        acc += c.force_load_n(c.h0_m() - 1e-5, &mut seg).force_n;
+    }
+    let per_rolling = t0.elapsed().as_secs_f64() / n_eval as f64;
+    let t0 = Instant::now();
+    let c = table.curve_at(&Vector3::new(0.2, 0.3, 0.9), &mut hint);
+    for i in 0..n_eval {
+        acc += c.force_load_n(c.h0_m() - 1e-6 * (1.0 + (i % 50) as f64), &mut seg).force_n;
+    }
+    let per_inverse = t0.elapsed().as_secs_f64() / n_eval as f64;
+    println!(
+        "rolling-particle force evaluation (weights + inversion): {:.1} ns; inversion alone: {:.1} ns (checksum {acc:.3e})",
+        per_rolling * 1e9,
+        per_inverse * 1e9
+    );
+    let cfg = SimConfig { rtol: *rtols.last().unwrap(), ..Default::default() };
+    let mut c2 = cfg.clone();
+    c2.effects.particle_histories = false;
+    let t0 = Instant::now();
+    let r = simulate(&c2, &table).expect("simulate");
+    let wall = t0.elapsed().as_secs_f64();
+    let c = &r.counters;
+    println!(
+        "rtol {:.0e}: {:.3} s wall without histories; per step {:.2} µs; per rhs evaluation {:.2} µs with {:.1} particles under the footprint on average",
+        cfg.rtol,
+        wall,
+        wall / c.steps_accepted as f64 * 1e6,
+        wall / c.rhs_evaluations as f64 * 1e6,
+        c.particle_force_evaluations as f64 / c.rhs_evaluations as f64
+    );
+}

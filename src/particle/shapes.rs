@@ -1,0 +1,120 @@
+//! Reference shapes with known answers (tests, benches, examples): boxes and
+//! icosphere-tessellated ellipsoids, as indexed outward-oriented meshes (m).
+
+use nalgebra::Point3;
+use std::collections::HashMap;
+
+/// Axis-aligned box with edge lengths `edges_m` centred at the origin: 8
+/// vertices, 12 outward triangles.
+pub fn box_mesh(edges_m: [f64; 3]) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
+    let [a, b, c] = edges_m.map(|e| e / 2.0);
+    let v = (0..8)
+        .map(|k| {
+            Point3::new(
+                if k & 1 == 1 { a } else { -a },
+                if k & 2 == 2 { b } else { -b },
+                if k & 4 == 4 { c } else { -c },
+            )
+        })
+        .collect();
+    const QUADS: [[u32; 4]; 6] = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let t = QUADS
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
+    (v, t)
+}
+
+/// Ellipsoid with semi-axes `semi_axes_m` (along x, y, z): an icosahedron
+/// subdivided `level` times (20·4^level triangles, 10·4^level + 2 vertices),
+/// projected to the unit sphere, then scaled. Every vertex lies on the
+/// ellipsoid; the mesh is centrally symmetric.
+pub fn ellipsoid_mesh(semi_axes_m: [f64; 3], level: u32) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
+    let p = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<[f64; 3]> = vec![
+        [-1.0, p, 0.0],
+        [1.0, p, 0.0],
+        [-1.0, -p, 0.0],
+        [1.0, -p, 0.0],
+        [0.0, -1.0, p],
+        [0.0, 1.0, p],
+        [0.0, -1.0, -p],
+        [0.0, 1.0, -p],
+        [p, 0.0, -1.0],
+        [p, 0.0, 1.0],
+        [-p, 0.0, -1.0],
+        [-p, 0.0, 1.0],
+    ];
+    let normalise = |x: [f64; 3]| {
+        let n = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+        [x[0] / n, x[1] / n, x[2] / n]
+    };
+    for x in v.iter_mut() {
+        *x = normalise(*x);
+    }
+    let mut t: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..level {
+        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut nt = Vec::with_capacity(t.len() * 4);
+        for tri in &t {
+            let mut m = [0u32; 3];
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                let key = (a.min(b), a.max(b));
+                m[k] = *mid.entry(key).or_insert_with(|| {
+                    let (pa, pb) = (v[a as usize], v[b as usize]);
+                    v.push(normalise([
+                        pa[0] + pb[0],
+                        pa[1] + pb[1],
+                        pa[2] + pb[2],
+                    ]));
+                    (v.len() - 1) as u32
+                });
+            }
+            nt.push([tri[0], m[0], m[2]]);
+            nt.push([tri[1], m[1], m[0]]);
+            nt.push([tri[2], m[2], m[1]]);
+            nt.push([m[0], m[1], m[2]]);
+        }
+        t = nt;
+    }
+    let pts = v
+        .iter()
+        .map(|x| {
+            Point3::new(
+                x[0] * semi_axes_m[0],
+                x[1] * semi_axes_m[1],
+                x[2] * semi_axes_m[2],
+            )
+        })
+        .collect();
+    (pts, t)
+}
