@@ -9,20 +9,40 @@ use tribo::curves::{analytic, eval::CurveTable};
 use tribo::dynamics::{simulate, SimConfig};
 
 fn main() {
-    let lib = analytic::ellipsoid_library(1.06e-3, 1.6e-3, 2.45e-3, &analytic::default_force_grid_n())
-        .expect("analytic library");
+    let lib =
+        analytic::ellipsoid_library(1.06e-3, 1.6e-3, 2.45e-3, &analytic::default_force_grid_n())
+            .expect("analytic library");
     let table = CurveTable::new(&lib, "analytic ellipsoid").expect("table");
     let rtols: Vec<f64> = std::env::var("RTOLS")
         .ok()
-        .map(|s| s.split(',').map(|x| x.parse().expect("RTOLS: comma-separated numbers")).collect())
+        .map(|s| {
+            s.split(',')
+                .map(|x| x.parse().expect("RTOLS: comma-separated numbers"))
+                .collect()
+        })
         .unwrap_or_else(|| vec![1e-4, 1e-5, 1e-6]);
-    println!("test 1: n_p = 30, v_T = 0.12 m/s, F_g = 300 N, travel 0.5 m (analytic ellipsoid library)");
+    println!(
+        "test 1: n_p = 30, v_T = 0.12 m/s, F_g = 300 N, travel 0.5 m (analytic ellipsoid library)"
+    );
     println!(
         "{:>8} {:>9} {:>9} {:>8} {:>8} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10}",
-        "rtol", "wall_s", "no_hist_s", "steps", "rejected", "events", "rhs_evals", "Mforce/s", "mean/Fg", "h0_mean_mm", "h0_std_um"
+        "rtol",
+        "wall_s",
+        "no_hist_s",
+        "steps",
+        "rejected",
+        "events",
+        "rhs_evals",
+        "Mforce/s",
+        "mean/Fg",
+        "h0_mean_mm",
+        "h0_std_um"
     );
     for &rtol in &rtols {
-        let cfg = SimConfig { rtol, ..Default::default() };
+        let cfg = SimConfig {
+            rtol,
+            ..Default::default()
+        };
         let t0 = Instant::now();
         let r = simulate(&cfg, &table).expect("simulate");
         let wall = t0.elapsed().as_secs_f64();
@@ -44,14 +64,21 @@ fn main() {
             wall2,
             c.steps_accepted,
             c.steps_rejected,
-            c.contact_onsets + c.contact_releases + c.footprint_entries + c.footprint_exits + c.reentries,
+            c.contact_onsets
+                + c.contact_releases
+                + c.footprint_entries
+                + c.footprint_exits
+                + c.reentries,
             c.rhs_evaluations,
             c.particle_force_evaluations as f64 / wall2 / 1e6,
             mean,
             hm * 1e3,
             hs * 1e6
         );
-        assert_eq!(r.timeseries.fn_n, r2.timeseries.fn_n, "histories must not change the result");
+        assert_eq!(
+            r.timeseries.fn_n, r2.timeseries.fn_n,
+            "histories must not change the result"
+        );
     }
     // Where the time goes: the cost of one particle force evaluation
     // (weights with facet hint + inversion) against the whole run.
@@ -70,7 +97,9 @@ fn main() {
     let t0 = Instant::now();
     let c = table.curve_at(&Vector3::new(0.2, 0.3, 0.9), &mut hint);
     for i in 0..n_eval {
-        acc += c.force_load_n(c.h0_m() - 1e-6 * (1.0 + (i % 50) as f64), &mut seg).force_n;
+        acc += c
+            .force_load_n(c.h0_m() - 1e-6 * (1.0 + (i % 50) as f64), &mut seg)
+            .force_n;
     }
     let per_inverse = t0.elapsed().as_secs_f64() / n_eval as f64;
     println!(
@@ -78,7 +107,10 @@ fn main() {
         per_rolling * 1e9,
         per_inverse * 1e9
     );
-    let cfg = SimConfig { rtol: *rtols.last().unwrap(), ..Default::default() };
+    let cfg = SimConfig {
+        rtol: *rtols.last().unwrap(),
+        ..Default::default()
+    };
     let mut c2 = cfg.clone();
     c2.effects.particle_histories = false;
     let t0 = Instant::now();

@@ -20,4 +20,5 @@ pub mod particle;
 pub mod report;
 pub mod scene;
 pub mod topography;
+pub mod toolcheck;
 pub mod util;

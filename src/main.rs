@@ -16,6 +16,8 @@ struct Cli {
 enum Command {
     /// Load a particle, find its support orientations, write orientations.json and height-map.png.
     Particle(cli::particle::ParticleArgs),
+    /// Check the external FE tools (gmsh, FreeFEM, dolfinx, meshio) and print install commands.
+    Doctor(cli::doctor::DoctorArgs),
     /// Prepare FE indentation jobs (height fields, gmsh geometries, solver decks) of a particle.
     FePrepare(cli::fe_prepare::FePrepareArgs),
     /// Run prepared FE jobs (N at a time, cached) and build the curve library.
@@ -34,6 +36,7 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Particle(a) => cli::particle::run(a),
+        Command::Doctor(a) => cli::doctor::run(a),
         Command::FePrepare(a) => cli::fe_prepare::run(a),
         Command::FeRun(a) => cli::fe_run::run(a),
         Command::Simulate(a) => cli::simulate::run(a),

@@ -52,7 +52,11 @@ fn long_run_mean_force_equals_dead_weight_and_momentum_balances() {
         cfg.f_g_n
     );
     assert!(r.momentum.relative_error < 1e-4, "{:?}", r.momentum);
-    assert!(r.momentum_window.relative_error < 1e-4, "{:?}", r.momentum_window);
+    assert!(
+        r.momentum_window.relative_error < 1e-4,
+        "{:?}",
+        r.momentum_window
+    );
     let q = r.momentum_window.mean_fn_quadrature_n / cfg.f_g_n;
     assert!((q - 1.0).abs() < 5e-3, "quadrature mean / F_g = {q}");
     // Mean gap velocity is small against its fluctuation.
@@ -152,9 +156,14 @@ fn single_rolling_sphere_moves_at_half_disc_speed_and_turns_at_v_over_h() {
         // Centre: rotation about the disc axis at ω_L/2.
         let th = |s: &tribo::dynamics::sim::ParticleSample| (s.y_m).atan2(s.x_m + 0.1);
         let dth = th(b) - th(a);
-        assert!((dth / dt / (0.5 * omega_l) - 1.0).abs() < 1e-9, "centre rate {}", dth / dt);
+        assert!(
+            (dth / dt / (0.5 * omega_l) - 1.0).abs() < 1e-9,
+            "centre rate {}",
+            dth / dt
+        );
         // Rotation: R_b R_aᵀ = exp([ω]× dt), ω = (|v1|/h) e_ρ + ω_L/2 e_z.
-        let rel = Rotation3::from_matrix_unchecked(b.rot_body_to_world * a.rot_body_to_world.transpose());
+        let rel =
+            Rotation3::from_matrix_unchecked(b.rot_body_to_world * a.rot_body_to_world.transpose());
         let omega = rel.scaled_axis() / dt;
         let i = r
             .timeseries
@@ -167,7 +176,8 @@ fn single_rolling_sphere_moves_at_half_disc_speed_and_turns_at_v_over_h() {
         let rho = 0.1;
         let v1 = omega_l * rho;
         let thm = 0.5 * (th(a) + th(b));
-        let expect = Vector3::new(thm.cos(), thm.sin(), 0.0) * (v1 * inv_gap) + Vector3::z() * 0.5 * omega_l;
+        let expect =
+            Vector3::new(thm.cos(), thm.sin(), 0.0) * (v1 * inv_gap) + Vector3::z() * 0.5 * omega_l;
         assert!(
             (omega - expect).norm() < 1e-4 * expect.norm(),
             "omega {omega:?} vs {expect:?}"
@@ -212,7 +222,13 @@ fn hard_orientations_and_extreme_parameters_stay_finite() {
     assert!(r.timeseries.fn_n.iter().all(|x| x.is_finite()));
     assert!(r.momentum.relative_error < 1e-4);
 
-    for (np, vt, fg) in [(1, 0.12, 300.0), (200, 0.12, 300.0), (30, 1.0, 300.0), (30, 0.12, 10.0), (30, 0.12, 5000.0)] {
+    for (np, vt, fg) in [
+        (1, 0.12, 300.0),
+        (200, 0.12, 300.0),
+        (30, 1.0, 300.0),
+        (30, 0.12, 10.0),
+        (30, 0.12, 5000.0),
+    ] {
         let mut cfg = SimConfig {
             n_particles: np,
             v_t_m_per_s: vt,
@@ -224,7 +240,12 @@ fn hard_orientations_and_extreme_parameters_stay_finite() {
         cfg.effects.particle_histories = false;
         let r = simulate(&cfg, &t).unwrap_or_else(|e| panic!("np {np} vt {vt} fg {fg}: {e}"));
         let ts = &r.timeseries;
-        assert!(ts.fn_n.iter().chain(&ts.h0_m).chain(&ts.h0dot_m_per_s).all(|x| x.is_finite()));
+        assert!(ts
+            .fn_n
+            .iter()
+            .chain(&ts.h0_m)
+            .chain(&ts.h0dot_m_per_s)
+            .all(|x| x.is_finite()));
         assert!(
             r.momentum.relative_error < 1e-4,
             "np {np} vt {vt} fg {fg}: {:?}",
@@ -235,7 +256,10 @@ fn hard_orientations_and_extreme_parameters_stay_finite() {
         // (A light specimen, 10 N, can be thrown up by a particle entering
         // through a side edge with interference.)
         if np > 1 {
-            assert!(ts.h0_m.iter().all(|&h| h.abs() < 0.05), "np {np} vt {vt} fg {fg}");
+            assert!(
+                ts.h0_m.iter().all(|&h| h.abs() < 0.05),
+                "np {np} vt {vt} fg {fg}"
+            );
         }
     }
 }
@@ -243,7 +267,15 @@ fn hard_orientations_and_extreme_parameters_stay_finite() {
 #[test]
 fn forces_beyond_the_library_are_extended_and_counted() {
     // A library that ends at 20 N under a 300 N load.
-    let grid: Vec<f64> = (0..30).map(|i| if i == 0 { 0.0 } else { 20.0 * (i as f64 / 29.0).powi(2) }).collect();
+    let grid: Vec<f64> = (0..30)
+        .map(|i| {
+            if i == 0 {
+                0.0
+            } else {
+                20.0 * (i as f64 / 29.0).powi(2)
+            }
+        })
+        .collect();
     let lib = analytic::ellipsoid_library(1.06e-3, 1.6e-3, 2.45e-3, &grid).unwrap();
     let t = table(&lib);
     let cfg = SimConfig {
@@ -285,7 +317,9 @@ fn effects_switch_off() {
         for w in hk.windows(2) {
             // Same pass (no re-entry between the samples: y increases).
             if w[1].y_m > w[0].y_m {
-                let d: f64 = (0..3).map(|i| (w[1].r_body[i] - w[0].r_body[i]).abs()).sum();
+                let d: f64 = (0..3)
+                    .map(|i| (w[1].r_body[i] - w[0].r_body[i]).abs())
+                    .sum();
                 assert!(d < 1e-12, "particle {k} r changed without rolling");
             }
         }

@@ -270,7 +270,9 @@ fn elastic_sphere_follows_hertz() {
             reason: StopReason::DepthLimit
         }
     );
-    assert_eq!(out.steps.len(), 3);
+    // first step 1/8 of the planned increment, then doubling: 1/8, 3/8, 7/8, 15/8, 23/8, 3
+    assert!(out.steps.len() >= 3, "{} steps", out.steps.len());
+    assert!((out.steps.last().unwrap().depth_m - 1e-5).abs() < 1e-12);
     for s in &out.steps {
         let a = (R_M * s.depth_m).sqrt();
         let err = s.force_n / hertz_force_eq(e, nu, R_M, s.depth_m) - 1.0;

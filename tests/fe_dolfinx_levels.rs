@@ -29,7 +29,7 @@ fn level_job(material: Material, level: AccuracyLevel, label: &str) -> JobInput 
     let hf_half = HEIGHTFIELD_MARGIN * a;
     let spacing = mesh0.h_fine_m / HEIGHTFIELD_POINTS_PER_H_FINE;
     let mut n = (2.0 * hf_half / spacing).ceil() as usize + 1;
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         n += 1;
     }
     let hf = sphere_height_field(R_M, hf_half, n);

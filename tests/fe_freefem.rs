@@ -251,7 +251,9 @@ fn flat_punch_finishes_with_a_monotone_curve() {
 
 /// Mesh convergence for copper, sphere to d = 0.1 R: three meshes refined
 /// by 1.5 in h0 and grading; the smooth fits (ln F over ln d) change less
-/// from the middle to the finest mesh than from the coarsest to the middle.
+/// from the middle to the finest mesh than from the coarsest to the middle
+/// (compared at d = 0.06–0.1 mm, where the contact radius spans ≥ 3.5
+/// elements of the coarsest mesh; below that the coarse meshes scatter).
 #[test]
 fn copper_sphere_converges_under_mesh_refinement() {
     let hf = sphere_height_field(R_M, 0.6e-3, 161);
@@ -274,7 +276,7 @@ fn copper_sphere_converges_under_mesh_refinement() {
         );
         let curve: Vec<(f64, f64)> = out.steps.iter().map(|s| (s.depth_m, s.force_n)).collect();
         fits.push(
-            [0.04e-3, 0.07e-3, 0.1e-3]
+            [0.06e-3, 0.08e-3, 0.1e-3]
                 .iter()
                 .map(|&d| log_cubic_fit_force(&curve, d).expect("depth inside the curve"))
                 .collect(),

@@ -34,9 +34,18 @@ fn tiny_design_report_matches_the_runs() {
     let out = run_design(&scenes, dir.path(), &opts, &|_, _, _| {}).unwrap();
     assert!(out.failures.is_empty(), "{:?}", out.failures);
     assert_eq!(out.runs.len(), 4);
-    for f in ["report.md", "doe.json", "doe.csv", "factor-f_g.png", "topography-per-test.png"] {
+    for f in [
+        "report.md",
+        "doe.json",
+        "doe.csv",
+        "factor-f_g.png",
+        "topography-per-test.png",
+    ] {
         let p = dir.path().join(f);
-        assert!(p.exists() && std::fs::metadata(&p).unwrap().len() > 100, "{f}");
+        assert!(
+            p.exists() && std::fs::metadata(&p).unwrap().len() > 100,
+            "{f}"
+        );
     }
     // n_p and v_T are not varied: no plot, and the report says so.
     assert!(!dir.path().join("factor-n_p.png").exists());
@@ -63,34 +72,53 @@ fn tiny_design_report_matches_the_runs() {
             serde_json::from_str(&std::fs::read_to_string(run_dir.join("summary.json")).unwrap())
                 .unwrap();
         let mean_fn = dynamics["fn_n"]["mean"].as_f64().unwrap();
-        assert!((mean_fn - r.fn_n.mean).abs() <= 1e-9 * mean_fn.abs().max(1.0), "{mean_fn} vs {}", r.fn_n.mean);
+        assert!(
+            (mean_fn - r.fn_n.mean).abs() <= 1e-9 * mean_fn.abs().max(1.0),
+            "{mean_fn} vs {}",
+            r.fn_n.mean
+        );
         assert!((r.mean_fn_over_fg - r.fn_n.mean / r.f_g_n).abs() < 1e-12);
-        let topo: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(run_dir.join("topography.json")).unwrap())
-                .unwrap();
+        let topo: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(run_dir.join("topography.json")).unwrap(),
+        )
+        .unwrap();
         let d = topo["max_depth_m"].as_f64().unwrap();
         assert!((d - r.max_depth_m.unwrap()).abs() <= 1e-9 * d.max(1e-12));
         // The momentum balance of the continuous model holds to integration accuracy.
-        assert!(r.momentum_relative_error < 1e-6, "{}", r.momentum_relative_error);
+        assert!(
+            r.momentum_relative_error < 1e-6,
+            "{}",
+            r.momentum_relative_error
+        );
     }
     // Different seeds give different runs.
     assert_ne!(out.runs[0].fn_n.mean, out.runs[1].fn_n.mean);
 
     // doe.json: the per-test interval is the t-interval of the two seeds.
     let doe: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("doe.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("doe.json")).unwrap())
+            .unwrap();
     assert_eq!(doe["runs"].as_array().unwrap().len(), 4);
     let p0 = &doe["points"][0];
     assert_eq!(p0["scene"], "paper-test-02");
-    let depths: Vec<f64> = out.runs[..2].iter().map(|r| r.max_depth_m.unwrap()).collect();
+    let depths: Vec<f64> = out.runs[..2]
+        .iter()
+        .map(|r| r.max_depth_m.unwrap())
+        .collect();
     let s = Summary::of(&depths).unwrap();
     let hw = student_t_quantile(0.975, 1.0) * s.std / 2f64.sqrt();
     let got = p0["max_depth_m"]["half_width"].as_f64().unwrap();
     assert!((got - hw).abs() <= 1e-9 * hw.max(1e-15), "{got} vs {hw}");
-    assert!((p0["max_depth_m"]["mean"].as_f64().unwrap() - s.mean).abs() <= 1e-12 * s.mean.max(1e-15));
+    assert!(
+        (p0["max_depth_m"]["mean"].as_f64().unwrap() - s.mean).abs() <= 1e-12 * s.mean.max(1e-15)
+    );
 
     // doe.csv: a header and one row per run.
     let csv = std::fs::read_to_string(dir.path().join("doe.csv")).unwrap();
     assert_eq!(csv.lines().count(), 5);
-    assert!(csv.lines().next().unwrap().contains("momentum_relative_error"));
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .contains("momentum_relative_error"));
 }

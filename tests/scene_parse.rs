@@ -63,7 +63,10 @@ fn unknown_top_level_key_is_named_too() {
     let text = "effects = []\nsed = 4\n";
     let e = Scene::parse(text, "bad.toml", "bad").unwrap_err();
     let shown = e.to_string();
-    assert!(shown.contains("sed") && shown.starts_with("bad.toml:2:1:"), "{shown}");
+    assert!(
+        shown.contains("sed") && shown.starts_with("bad.toml:2:1:"),
+        "{shown}"
+    );
 }
 
 #[test]
@@ -80,7 +83,10 @@ fn unknown_effect_is_named_with_line_and_column() {
         other => panic!("expected an unknown-effect error, got {other}"),
     }
     assert!(e.to_string().contains("fx.toml:3:4"), "{e}");
-    assert!(e.to_string().contains("topography"), "lists the known names: {e}");
+    assert!(
+        e.to_string().contains("topography"),
+        "lists the known names: {e}"
+    );
 }
 
 #[test]
@@ -94,7 +100,10 @@ fn wrong_type_and_bad_values_are_errors() {
     let e = Scene::parse("effects = []\n[fe]\nlevel = \"ultra\"\n", "t", "t").unwrap_err();
     assert!(e.to_string().contains("fe.level"), "{e}");
     let e = Scene::parse("[operating]\nn_particles = 3\n", "t", "t").unwrap_err();
-    assert!(e.to_string().contains("effects"), "effects are required: {e}");
+    assert!(
+        e.to_string().contains("effects"),
+        "effects are required: {e}"
+    );
 }
 
 #[test]
@@ -126,7 +135,10 @@ fn shipped_paper_scenes_carry_the_spec_table() {
     let f: Vec<f64> = PAPER_TESTS.iter().map(|t| t.2).collect();
     assert_eq!(
         f,
-        [300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 100.0, 200.0, 400.0, 500.0]
+        [
+            300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 100.0, 200.0, 400.0,
+            500.0
+        ]
     );
 }
 

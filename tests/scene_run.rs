@@ -42,15 +42,26 @@ fn effects_off_means_not_computed_and_not_written() {
     let r = run_scene(&s, dir.path(), &opts(dir.path())).unwrap();
     assert!(r.depth.is_none(), "topography off: no depth map");
     assert_eq!(r.topography_wall_time_s, 0.0);
-    assert!(pngs(dir.path()).is_empty(), "plots off: no PNG, found {:?}", pngs(dir.path()));
+    assert!(
+        pngs(dir.path()).is_empty(),
+        "plots off: no PNG, found {:?}",
+        pngs(dir.path())
+    );
     for f in ["depth.npy", "depth.vti", "topography.json", "particles.npy"] {
-        assert!(!dir.path().join(f).exists(), "{f} written although not asked for");
+        assert!(
+            !dir.path().join(f).exists(),
+            "{f} written although not asked for"
+        );
     }
-    assert!(r.sim.histories.is_empty(), "no histories recorded without topography/histories");
+    assert!(
+        r.sim.histories.is_empty(),
+        "no histories recorded without topography/histories"
+    );
     assert!(r.library_label.contains("analytic"), "{}", r.library_label);
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("scene-summary.json")).unwrap())
-            .unwrap();
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("scene-summary.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(
         summary["effects_ran"],
         serde_json::json!(["plasticity", "hardening", "rolling"])
@@ -81,15 +92,22 @@ fn topography_and_plots_on_produce_the_map_and_images() {
     let mut p = pngs(dir.path());
     p.sort();
     assert_eq!(p, ["depth.png", "timeseries.png"]);
-    for f in ["depth.npy", "depth.vti", "topography.json", "summary.json", "timeseries.csv"] {
+    for f in [
+        "depth.npy",
+        "depth.vti",
+        "topography.json",
+        "summary.json",
+        "timeseries.csv",
+    ] {
         assert!(dir.path().join(f).exists(), "{f} missing");
     }
     // Histories were recorded for the tracks but not written (not asked for).
     assert!(!r.sim.histories.is_empty());
     assert!(!dir.path().join("particles.npy").exists());
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("scene-summary.json")).unwrap())
-            .unwrap();
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("scene-summary.json")).unwrap(),
+    )
+    .unwrap();
     let written = summary["topography"]["max_depth_m"].as_f64().unwrap();
     assert!((written - d.max_depth_m()).abs() <= 1e-12 * d.max_depth_m().abs());
 }
@@ -110,7 +128,12 @@ fn missing_fe_library_names_the_commands() {
         ),
         "{msg}"
     );
-    assert!(msg.contains("tribo fe-prepare --builtin example --accuracy draft --solver freefem --extra 2"), "{msg}");
+    assert!(
+        msg.contains(
+            "tribo fe-prepare --builtin example --accuracy draft --solver freefem --extra 2"
+        ),
+        "{msg}"
+    );
     assert!(msg.contains("&& tribo fe-run --manifest"), "{msg}");
     assert!(msg.contains("example/draft-freefem/manifest.json"), "{msg}");
     // Without plasticity the FE pipeline cannot help: the error says so.

@@ -50,7 +50,11 @@ fn npy_has_a_valid_v1_header_and_row_major_f32_data() {
     let data = &b[10 + hlen..];
     assert_eq!(data.len(), 4 * map.nx * map.ny);
     // Element [iy, ix] of the array is depth_at_m(ix, iy).
-    for &(ix, iy) in &[(0, 0), (map.nx / 2 + 7, map.ny / 2), (map.nx - 1, map.ny - 1)] {
+    for &(ix, iy) in &[
+        (0, 0),
+        (map.nx / 2 + 7, map.ny / 2),
+        (map.nx - 1, map.ny - 1),
+    ] {
         let o = 4 * (iy * map.nx + ix);
         let v = f32::from_le_bytes([data[o], data[o + 1], data[o + 2], data[o + 3]]);
         assert_eq!(v, map.depth_at_m(ix, iy));
@@ -69,7 +73,11 @@ fn vti_round_trips_the_depths() {
     let at = b.windows(tag.len()).position(|w| w == tag).unwrap();
     let text_end = at + b[at..].iter().position(|&c| c == b'_').unwrap();
     let head = std::str::from_utf8(&b[..text_end]).unwrap();
-    assert!(head.contains(&format!("WholeExtent=\"0 {} 0 {} 0 0\"", map.nx - 1, map.ny - 1)));
+    assert!(head.contains(&format!(
+        "WholeExtent=\"0 {} 0 {} 0 0\"",
+        map.nx - 1,
+        map.ny - 1
+    )));
     assert!(head.contains("Name=\"depth_m\""));
     assert!(head.contains("format=\"appended\""));
     let n = u32::from_le_bytes(b[text_end + 1..text_end + 5].try_into().unwrap()) as usize;

@@ -90,9 +90,15 @@ fn upper_envelope_matches_ray_casting() {
             }
         }
     }
-    assert!(n_hit > n_total / 4, "too few hits to test: {n_hit}/{n_total}");
+    assert!(
+        n_hit > n_total / 4,
+        "too few hits to test: {n_hit}/{n_total}"
+    );
     // Hit/miss may only differ on the silhouette itself (measure zero).
-    assert_eq!(n_disagree, 0, "{n_disagree} of {n_total} hit/miss disagreements");
+    assert_eq!(
+        n_disagree, 0,
+        "{n_disagree} of {n_total} hit/miss disagreements"
+    );
 }
 
 /// The cap kernel (only facets near the top, row intervals, warm-started
@@ -179,7 +185,9 @@ fn sphere_groove_has_analytic_width_depth_and_profile() {
             if y.abs() > 0.3e-3 {
                 continue;
             }
-            let n = (0..map.nx).filter(|&ix| map.depth_at_m(ix, iy) > 0.0).count();
+            let n = (0..map.nx)
+                .filter(|&ix| map.depth_at_m(ix, iy) > 0.0)
+                .count();
             wsum += n as f64 * map.dx_m;
             nrows += 1;
             for ix in 0..map.nx {
@@ -201,14 +209,26 @@ fn sphere_groove_has_analytic_width_depth_and_profile() {
             (h + dw) * 1e6,
             max_prof_err
         );
-        assert!((w - w_exact).abs() <= h + dw, "groove width {w} vs {w_exact}");
-        assert!(max_prof_err <= 2.0 * sag + 1e-9, "profile error {max_prof_err}");
+        assert!(
+            (w - w_exact).abs() <= h + dw,
+            "groove width {w} vs {w_exact}"
+        );
+        assert!(
+            max_prof_err <= 2.0 * sag + 1e-9,
+            "profile error {max_prof_err}"
+        );
         let max = map.max_depth_m();
-        assert!((max - delta).abs() <= sag + 1e-3 * delta, "max depth {max} vs {delta}");
+        assert!(
+            (max - delta).abs() <= sag + 1e-3 * delta,
+            "max depth {max} vs {delta}"
+        );
         // Area of the whole groove: straight part plus two half-disc ends.
         let a_exact = w_exact * 0.8e-3 + std::f64::consts::PI * 0.25 * w_exact * w_exact;
         let a = processed_points(&map) as f64 * map.dx_m * map.dy_m;
-        assert!((a - a_exact).abs() / a_exact < 0.02, "groove area {a} vs {a_exact}");
+        assert!(
+            (a - a_exact).abs() / a_exact < 0.02,
+            "groove area {a} vs {a_exact}"
+        );
     }
 }
 
@@ -223,11 +243,12 @@ fn cube_face_down_leaves_a_square_of_its_edge() {
     assert_eq!(hull.n_facets(), 6, "coplanar triangles merged into 6 faces");
     let h = 5e-6;
     let c = cfg(h, 2e-3, 2e-3);
-    for &(yaw, tilt) in &[(0.0, 0.0), (0.5236, 0.0), (0.3, 1e-7)] {
+    for &(yaw, tilt) in &[(0.0, 0.0), (std::f64::consts::FRAC_PI_6, 0.0), (0.3, 1e-7)] {
         let r = rot_axis(Vector3::z(), yaw) * rot_axis(Vector3::x(), tilt);
         let centre = [1.234e-4, -5.67e-5];
         let mut map = DepthMap::new(&c).unwrap();
-        map.stamp(&hull, &[sample(0, 0.0, centre, r, delta)]).unwrap();
+        map.stamp(&hull, &[sample(0, 0.0, centre, r, delta)])
+            .unwrap();
         let rt = r.transpose();
         let mut n_in = 0usize;
         for iy in 0..map.ny {
@@ -238,15 +259,25 @@ fn cube_face_down_leaves_a_square_of_its_edge() {
                 let d = map.depth_at_m(ix, iy) as f64;
                 if m < 0.5 * a - 1e-9 {
                     n_in += 1;
-                    assert!((d - delta).abs() < 1e-3 * delta, "inside depth {d} at ({x}, {y})");
+                    assert!(
+                        (d - delta).abs() < 1e-3 * delta,
+                        "inside depth {d} at ({x}, {y})"
+                    );
                 } else if m > 0.5 * a + 1e-9 {
                     assert_eq!(d, 0.0, "imprint outside the square at ({x}, {y})");
                 }
             }
         }
         let area = processed_points(&map) as f64 * h * h;
-        eprintln!("cube yaw {yaw} tilt {tilt}: area {area:.5e} vs {:.5e}", a * a);
-        assert!((area - a * a).abs() <= 4.0 * a * h, "area {area} vs {}", a * a);
+        eprintln!(
+            "cube yaw {yaw} tilt {tilt}: area {area:.5e} vs {:.5e}",
+            a * a
+        );
+        assert!(
+            (area - a * a).abs() <= 4.0 * a * h,
+            "area {area} vs {}",
+            a * a
+        );
         assert!(n_in > 0);
     }
 }
@@ -261,11 +292,25 @@ fn coarse_time_steps_cover_the_same_area() {
     let rot0 = random_rotation(&mut ChaCha8Rng::seed_from_u64(9));
     let depth = |s: f64| 8e-6 + 6e-6 * (2.0 * std::f64::consts::PI * s / 10e-3).sin();
     let mk = |n| {
-        rolling_track(0, [0.3e-3, -5e-3], [0.1, 1.0], 10e-3, n, rot0, 1.0 / 2e-3, 30.0, 0.0, &depth)
+        rolling_track(
+            0,
+            [0.3e-3, -5e-3],
+            [0.1, 1.0],
+            10e-3,
+            n,
+            rot0,
+            1.0 / 2e-3,
+            30.0,
+            0.0,
+            &depth,
+        )
     };
     let fine = stamp_tracks(&c, &pts, &mk(200)).unwrap();
     let coarse = stamp_tracks(&c, &pts, &mk(20)).unwrap();
-    let (af, ac) = (processed_points(&fine) as f64, processed_points(&coarse) as f64);
+    let (af, ac) = (
+        processed_points(&fine) as f64,
+        processed_points(&coarse) as f64,
+    );
     eprintln!(
         "coarse vs fine steps: area {ac} vs {af} points ({:+.3} %), stamps {} vs {}",
         100.0 * (ac - af) / af,
@@ -317,7 +362,10 @@ fn invariants_hold() {
         shuffled.extend(tracks.iter().filter(|s| s.particle == k).cloned());
     }
     let map2 = stamp_tracks(&c, &pts, &shuffled).unwrap();
-    assert_eq!(map.depth_m, map2.depth_m, "result depends on particle order");
+    assert_eq!(
+        map.depth_m, map2.depth_m,
+        "result depends on particle order"
+    );
     // Monotone: a subset gives a pointwise shallower or equal map.
     let half: Vec<TrackSample> = tracks.iter().filter(|s| s.particle < 3).cloned().collect();
     let map3 = stamp_tracks(&c, &pts, &half).unwrap();
@@ -360,7 +408,10 @@ fn invariants_hold() {
     let col = ((0.0 - mr.x0_m) / mr.dx_m).round() as usize;
     let d_start = mr.depth_at_m(col, ((-4e-3 - mr.y0_m) / mr.dy_m).round() as usize);
     let d_mid = mr.depth_at_m(col, ((0.0 - mr.y0_m) / mr.dy_m).round() as usize);
-    assert!(d_start > d_mid && d_mid > 0.0, "ramp {d_start} > {d_mid} > 0");
+    assert!(
+        d_start > d_mid && d_mid > 0.0,
+        "ramp {d_start} > {d_mid} > 0"
+    );
 }
 
 #[test]
@@ -373,7 +424,11 @@ fn errors_name_the_problem() {
         ParticleHull::from_body_vertices(&flat),
         Err(TopographyError::DegenerateHull { .. })
     ));
-    let three = vec![Point3::origin(), Point3::new(1e-3, 0.0, 0.0), Point3::new(0.0, 1e-3, 0.0)];
+    let three = vec![
+        Point3::origin(),
+        Point3::new(1e-3, 0.0, 0.0),
+        Point3::new(0.0, 1e-3, 0.0),
+    ];
     let e = ParticleHull::from_body_vertices(&three).unwrap_err();
     assert!(e.to_string().contains("distinct"), "{e}");
     let mut nan = cube(1e-3);
@@ -385,15 +440,36 @@ fn errors_name_the_problem() {
     // Duplicates are tolerated.
     let mut dup = cube(1e-3);
     dup.extend(cube(1e-3));
-    assert_eq!(ParticleHull::from_body_vertices(&dup).unwrap().n_vertices(), 8);
+    assert_eq!(
+        ParticleHull::from_body_vertices(&dup).unwrap().n_vertices(),
+        8
+    );
     // Config.
     for bad in [
-        TopographyConfig { resolution_m: 0.0, ..Default::default() },
-        TopographyConfig { resolution_m: f64::NAN, ..Default::default() },
-        TopographyConfig { footprint_x_m: -1.0, ..Default::default() },
-        TopographyConfig { substep_fraction: 0.0, ..Default::default() },
-        TopographyConfig { histogram_bins: 0, ..Default::default() },
-        TopographyConfig { resolution_m: 1e-7, ..Default::default() },
+        TopographyConfig {
+            resolution_m: 0.0,
+            ..Default::default()
+        },
+        TopographyConfig {
+            resolution_m: f64::NAN,
+            ..Default::default()
+        },
+        TopographyConfig {
+            footprint_x_m: -1.0,
+            ..Default::default()
+        },
+        TopographyConfig {
+            substep_fraction: 0.0,
+            ..Default::default()
+        },
+        TopographyConfig {
+            histogram_bins: 0,
+            ..Default::default()
+        },
+        TopographyConfig {
+            resolution_m: 1e-7,
+            ..Default::default()
+        },
     ] {
         let e = DepthMap::new(&bad).unwrap_err();
         assert!(matches!(e, TopographyError::InvalidConfig { .. }), "{e}");
@@ -405,14 +481,23 @@ fn errors_name_the_problem() {
     let cases: Vec<(Vec<TrackSample>, &str)> = vec![
         (vec![sample(0, 0.0, [0.0, 0.0], id, f64::NAN)], "dz2_m"),
         (vec![sample(0, 0.0, [0.0, 0.0], id, -1e-6)], "dz2_m"),
-        (vec![sample(0, 0.0, [f64::INFINITY, 0.0], id, 1e-6)], "centre"),
-        (vec![sample(0, 0.0, [0.0, 0.0], id * 2.0, 1e-6)], "not a rotation"),
+        (
+            vec![sample(0, 0.0, [f64::INFINITY, 0.0], id, 1e-6)],
+            "centre",
+        ),
+        (
+            vec![sample(0, 0.0, [0.0, 0.0], id * 2.0, 1e-6)],
+            "not a rotation",
+        ),
         (
             vec![sample(0, 0.0, [0.0, 0.0], -id, 1e-6)],
             "not a rotation", // a reflection
         ),
         (
-            vec![sample(3, 1.0, [0.0, 0.0], id, 1e-6), sample(3, 0.5, [0.0, 0.0], id, 1e-6)],
+            vec![
+                sample(3, 1.0, [0.0, 0.0], id, 1e-6),
+                sample(3, 0.5, [0.0, 0.0], id, 1e-6),
+            ],
             "time order",
         ),
     ];
@@ -422,45 +507,31 @@ fn errors_name_the_problem() {
     }
 }
 
+/// The sub-sampling knob converges: A_pro/A_tot with the cap rule at 1/4,
+/// 1/8 (default), 1/16 of the cap approaches a reference with uniform steps
+/// of 1/20 of the grid spacing, and the default is within 3 % of it.
 #[test]
-#[ignore]
-fn experiment_convergence() {
+fn substep_refinement_converges_to_fine_uniform_steps() {
     let pts = rock(21, 60);
-    let tracks = synthetic_passes(5, 12, 2, 0.5e-3, 2e-6, 15e-6);
-    for &(h, f, cf) in &[(20e-6, 1.0, 0.25), (20e-6, 1.0, 0.125), (10e-6, 1.0, 0.25), (10e-6, 1.0, 0.125), (10e-6, 1.0, 0.06),(20e-6, 0.025, 10.0)] {
-        let mut c = cfg(h, 30e-3, 20e-3);
+    let tracks = synthetic_passes(5, 6, 2, 0.5e-3, 2e-6, 15e-6);
+    let run = |f: f64, cf: f64| {
+        let mut c = cfg(20e-6, 30e-3, 20e-3);
         c.substep_fraction = f;
         c.substep_cap_fraction = cf;
-        let m = stamp_tracks(&c, &pts, &tracks).unwrap();
-        let t: f64 = m.depth_m.iter().filter(|&&d| d > 0.0).map(|&d| d as f64).sum::<f64>() * h * h;
-        eprintln!("h {h} f {f} cf {cf}: frac {:.5} vol {t:.4e} max {:.3e} stamps {}", m.processed_fraction(), m.max_depth_m(), m.stats.n_stamps);
-    }
-}
-
-#[test]
-#[ignore]
-fn experiment_diff() {
-    let pts = rock(21, 60);
-    let tracks = synthetic_passes(5, 12, 2, 0.5e-3, 2e-6, 15e-6);
-    let mut c = cfg(10e-6, 30e-3, 20e-3);
-    c.substep_fraction = 0.05;
-    c.substep_cap_fraction = 10.0;
-    let fine = stamp_tracks(&c, &pts, &tracks).unwrap();
-    let mut c2 = cfg(10e-6, 30e-3, 20e-3);
-    c2.substep_cap_fraction = 0.06;
-    let ad = stamp_tracks(&c2, &pts, &tracks).unwrap();
-    let mut hist = [0usize; 10];
-    let mut missing = 0;
-    let mut examples = vec![];
-    for i in 0..fine.depth_m.len() {
-        let (f, a) = (fine.depth_m[i], ad.depth_m[i]);
-        if f > 0.0 && a == 0.0 {
-            missing += 1;
-            let b = ((f / 15e-6) * 10.0).min(9.0) as usize;
-            hist[b] += 1;
-            if f > 3e-6 && examples.len() < 10 { examples.push((i % fine.nx, i / fine.nx, f)); }
-        }
-    }
-    eprintln!("missing {missing}, by fine depth (1.5 µm bins) {hist:?}");
-    eprintln!("examples {examples:?}");
+        stamp_tracks(&c, &pts, &tracks)
+            .unwrap()
+            .processed_fraction()
+    };
+    let reference = run(0.05, 10.0);
+    let errs: Vec<f64> = [0.25, 0.125, 0.0625]
+        .iter()
+        .map(|&cf| (run(1.0, cf) - reference) / reference)
+        .collect();
+    eprintln!("A_pro relative error vs fine uniform steps, cap fraction 1/4, 1/8, 1/16: {errs:?}");
+    assert!(errs[0].abs() > errs[1].abs() && errs[1].abs() > errs[2].abs());
+    assert!(
+        errs[1].abs() < 0.03,
+        "default sub-sampling error {}",
+        errs[1]
+    );
 }

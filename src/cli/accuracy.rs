@@ -206,6 +206,9 @@ pub fn run(args: AccuracyArgs) -> anyhow::Result<()> {
     );
     let table_md = write_accuracy(&args.out, &rows, &preamble)?;
     println!("\n{table_md}");
-    println!("wrote {}/accuracy.md, accuracy.json, accuracy.png", args.out.display());
+    println!(
+        "wrote {}/accuracy.md, accuracy.json, accuracy.png",
+        args.out.display()
+    );
     Ok(())
 }

@@ -7,3 +7,4 @@ pub mod accuracy;
 pub mod doe;
 pub mod run;
 pub mod particle;
+pub mod doctor;

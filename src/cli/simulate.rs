@@ -87,8 +87,9 @@ fn analytic_library(spec: &str, out: &Path) -> anyhow::Result<(CurveLibrary, Pat
         analytic::ellipsoid_library(1.06e-3, 1.6e-3, 2.45e-3, &grid)?
     } else {
         let path = Path::new(spec);
-        let (p, warnings) = tribo::particle::Particle::load(path)
-            .with_context(|| format!("--analytic-library {spec}: not `ellipsoid` and not a readable mesh"))?;
+        let (p, warnings) = tribo::particle::Particle::load(path).with_context(|| {
+            format!("--analytic-library {spec}: not `ellipsoid` and not a readable mesh")
+        })?;
         for w in warnings {
             eprintln!("warning: {w}");
         }
@@ -170,8 +171,8 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         };
         (CurveLibrary::load(&path)?, path)
     };
-    let bytes = std::fs::read(&lib_path)
-        .with_context(|| format!("cannot read {}", lib_path.display()))?;
+    let bytes =
+        std::fs::read(&lib_path).with_context(|| format!("cannot read {}", lib_path.display()))?;
     let table = CurveTable::new(&lib, &lib_path.display().to_string())?;
     if lib.provenance.source != "fe" {
         eprintln!(

@@ -140,11 +140,7 @@ pub fn library_from_supports(
                 .iter()
                 .map(|&f| st.depth_m(s.radius_top_m, f))
                 .collect();
-            let h = dz1
-                .iter()
-                .zip(&dz2)
-                .map(|(a, b)| s.h_p_m - a - b)
-                .collect();
+            let h = dz1.iter().zip(&dz2).map(|(a, b)| s.h_p_m - a - b).collect();
             let r = s.r_body.normalize();
             OrientationCurve {
                 r_body: [r.x, r.y, r.z],
@@ -270,7 +266,11 @@ pub fn ellipsoid_library(
 /// to [0.05 mm, 10 mm]. For a polyhedral particle this is the radius of the
 /// sphere that best matches the corner region, a crude stand-in for the
 /// real contact geometry (the FE library resolves it).
-pub fn local_radius_m(vertices_body_m: &[nalgebra::Point3<f64>], n: &Vector3<f64>, window_m: f64) -> f64 {
+pub fn local_radius_m(
+    vertices_body_m: &[nalgebra::Point3<f64>],
+    n: &Vector3<f64>,
+    window_m: f64,
+) -> f64 {
     let n = n.normalize();
     let (mut top, mut vmax) = (Vector3::zeros(), f64::NEG_INFINITY);
     for v in vertices_body_m {

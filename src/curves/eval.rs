@@ -17,6 +17,9 @@
 //! ([`ForceAtGap::extrapolated`], [`DepthAtForce::extrapolated`]) so that
 //! the caller counts it — it is never silent.
 
+// `!(x > 0.0)` is used on purpose: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::{CurveError, CurveLibrary};
 use crate::orient::SphericalTriangulation;
 use nalgebra::Vector3;
@@ -74,11 +77,10 @@ impl CurveTable {
             .iter()
             .map(|o| Vector3::from(o.r_body).normalize())
             .collect();
-        let triangulation =
-            SphericalTriangulation::new(&r).map_err(|e| CurveError::Invalid {
-                origin: origin.to_owned(),
-                reason: format!("support vectors cannot be triangulated: {e}"),
-            })?;
+        let triangulation = SphericalTriangulation::new(&r).map_err(|e| CurveError::Invalid {
+            origin: origin.to_owned(),
+            reason: format!("support vectors cannot be triangulated: {e}"),
+        })?;
         Ok(CurveTable {
             force_grid_n: lib.force_grid_n.clone(),
             h_m: lib.orientations.iter().map(|o| o.h_m.clone()).collect(),
@@ -263,8 +265,9 @@ mod tests {
     use crate::curves::analytic;
 
     fn table() -> CurveTable {
-        let lib = analytic::ellipsoid_library(1.1e-3, 1.6e-3, 2.4e-3, &analytic::default_force_grid_n())
-            .unwrap();
+        let lib =
+            analytic::ellipsoid_library(1.1e-3, 1.6e-3, 2.4e-3, &analytic::default_force_grid_n())
+                .unwrap();
         CurveTable::new(&lib, "test").unwrap()
     }
 
@@ -278,7 +281,11 @@ mod tests {
             let (h, extra) = c.h_star_m(f);
             assert!(!extra);
             let back = c.force_load_n(h, &mut seg);
-            assert!((back.force_n - f).abs() < 1e-9 * f.max(1.0), "{f} -> {}", back.force_n);
+            assert!(
+                (back.force_n - f).abs() < 1e-9 * f.max(1.0),
+                "{f} -> {}",
+                back.force_n
+            );
             assert!(back.dforce_dgap_n_per_m < 0.0);
         }
         assert_eq!(c.force_load_n(c.h0_m(), &mut seg).force_n, 0.0);
@@ -307,8 +314,9 @@ mod tests {
 
     #[test]
     fn exact_at_support_orientation() {
-        let lib = analytic::ellipsoid_library(1.1e-3, 1.6e-3, 2.4e-3, &analytic::default_force_grid_n())
-            .unwrap();
+        let lib =
+            analytic::ellipsoid_library(1.1e-3, 1.6e-3, 2.4e-3, &analytic::default_force_grid_n())
+                .unwrap();
         let t = CurveTable::new(&lib, "test").unwrap();
         for (i, o) in lib.orientations.iter().enumerate() {
             let mut hint = 0;

@@ -2,6 +2,9 @@
 //! effects ([`Effects`]). Every field has the SPEC §2 default; a scene file
 //! embeds a `SimConfig` (serde, unknown fields rejected).
 
+// `!(x > 0.0)` is used on purpose: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::DynamicsError;
 use serde::{Deserialize, Serialize};
 
@@ -177,7 +180,11 @@ impl SimConfig {
             }
         };
         if self.n_particles == 0 {
-            return Err(bad("n_particles", "0".into(), "at least one particle is needed"));
+            return Err(bad(
+                "n_particles",
+                "0".into(),
+                "at least one particle is needed",
+            ));
         }
         pos("v_t_m_per_s", self.v_t_m_per_s)?;
         pos("f_g_n", self.f_g_n)?;
@@ -190,10 +197,18 @@ impl SimConfig {
         pos("output_dt_s", self.output_dt_s)?;
         pos("sector_r_min_m", self.sector_r_min_m)?;
         if !(self.rtol.is_finite() && self.rtol > 1e-13 && self.rtol < 0.1) {
-            return Err(bad("rtol", self.rtol.to_string(), "must lie in (1e-13, 0.1)"));
+            return Err(bad(
+                "rtol",
+                self.rtol.to_string(),
+                "must lie in (1e-13, 0.1)",
+            ));
         }
         if !self.h0dot_initial_m_per_s.is_finite() {
-            return Err(bad("h0dot_initial_m_per_s", self.h0dot_initial_m_per_s.to_string(), "must be finite"));
+            return Err(bad(
+                "h0dot_initial_m_per_s",
+                self.h0dot_initial_m_per_s.to_string(),
+                "must be finite",
+            ));
         }
         if !(self.chamfer_width_m >= 0.0 && 2.0 * self.chamfer_width_m < self.specimen_length_y_m) {
             return Err(bad(
@@ -203,10 +218,18 @@ impl SimConfig {
             ));
         }
         if !(self.chamfer_angle_deg >= 0.0 && self.chamfer_angle_deg < 89.0) {
-            return Err(bad("chamfer_angle_deg", self.chamfer_angle_deg.to_string(), "must lie in [0, 89)"));
+            return Err(bad(
+                "chamfer_angle_deg",
+                self.chamfer_angle_deg.to_string(),
+                "must lie in [0, 89)",
+            ));
         }
         if !(self.sector_r_max_m > self.sector_r_min_m) {
-            return Err(bad("sector_r_max_m", self.sector_r_max_m.to_string(), "must exceed sector_r_min_m"));
+            return Err(bad(
+                "sector_r_max_m",
+                self.sector_r_max_m.to_string(),
+                "must exceed sector_r_min_m",
+            ));
         }
         let half = std::f64::consts::FRAC_PI_2;
         if !(self.sector_theta_min_rad > -half
@@ -215,7 +238,10 @@ impl SimConfig {
         {
             return Err(bad(
                 "sector_theta_max_rad",
-                format!("[{}, {}]", self.sector_theta_min_rad, self.sector_theta_max_rad),
+                format!(
+                    "[{}, {}]",
+                    self.sector_theta_min_rad, self.sector_theta_max_rad
+                ),
                 "the sector must satisfy -π/2 < θ_min < θ_max < π/2",
             ));
         }
@@ -223,14 +249,22 @@ impl SimConfig {
             return Err(bad("history_stride", "0".into(), "must be ≥ 1"));
         }
         if !(self.settle_travel_m >= 0.0 && self.settle_travel_m < self.travel_m) {
-            return Err(bad("settle_travel_m", self.settle_travel_m.to_string(), "must lie in [0, travel_m)"));
+            return Err(bad(
+                "settle_travel_m",
+                self.settle_travel_m.to_string(),
+                "must lie in [0, travel_m)",
+            ));
         }
         if let Some(h) = self.max_step_s {
             pos("max_step_s", h)?;
         }
         let n_out = self.duration_s() / self.output_dt_s;
         if n_out > 2e7 {
-            return Err(bad("output_dt_s", self.output_dt_s.to_string(), "gives more than 2e7 output times; increase it"));
+            return Err(bad(
+                "output_dt_s",
+                self.output_dt_s.to_string(),
+                "gives more than 2e7 output times; increase it",
+            ));
         }
         Ok(())
     }
@@ -241,7 +275,11 @@ impl InitialParticle {
     pub fn validate(&self, i: usize) -> Result<(), DynamicsError> {
         let m = nalgebra::Matrix3::from_fn(|r, c| self.rot_body_to_world[r][c]);
         let orth = (m * m.transpose() - nalgebra::Matrix3::identity()).norm();
-        if !(self.rho_m > 0.0) || !self.theta_rad.is_finite() || !(orth < 1e-9) || !(m.determinant() > 0.0) {
+        if !(self.rho_m > 0.0)
+            || !self.theta_rad.is_finite()
+            || !(orth < 1e-9)
+            || !(m.determinant() > 0.0)
+        {
             return Err(DynamicsError::InvalidConfig {
                 field: format!("initial_particles[{i}]"),
                 value: format!("{self:?}"),

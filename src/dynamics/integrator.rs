@@ -145,7 +145,7 @@ mod tests {
         let tau = t_end / n_steps as f64;
         for i in 0..n_steps {
             let t = i as f64 * tau;
-            let mut r = rhs;
+            let r = rhs;
             r(t, &y, &mut f);
             ros2_step(t, tau, &y, &f, &jac, &mut work, &mut yn, &mut e, rhs);
             y.copy_from_slice(&yn);
@@ -182,11 +182,21 @@ mod tests {
         };
         let y = [0.0, 1.0, 0.0];
         let mut f = [0.0; 3];
-        let mut r = rhs;
+        let r = rhs;
         r(0.0, &y, &mut f);
         let mut yn = [0.0; 3];
         let mut e = [0.0; 3];
-        ros2_step(0.0, 1e-2, &y, &f, &jac, &mut Ros2Work::new(3), &mut yn, &mut e, rhs);
+        ros2_step(
+            0.0,
+            1e-2,
+            &y,
+            &f,
+            &jac,
+            &mut Ros2Work::new(3),
+            &mut yn,
+            &mut e,
+            rhs,
+        );
         assert!(yn[1].abs() < 1e-5, "{}", yn[1]);
     }
 

@@ -16,8 +16,8 @@ use std::path::{Path, PathBuf};
 
 /// Column names of `particles.npy`.
 pub const HISTORY_COLUMNS: [&str; 20] = [
-    "t_s", "particle", "x_m", "y_m", "r_x", "r_y", "r_z", "R00", "R01", "R02", "R10", "R11",
-    "R12", "R20", "R21", "R22", "lambda", "f_n", "f_load_n", "dz2_m",
+    "t_s", "particle", "x_m", "y_m", "r_x", "r_y", "r_z", "R00", "R01", "R02", "R10", "R11", "R12",
+    "R20", "R21", "R22", "lambda", "f_n", "f_load_n", "dz2_m",
 ];
 
 /// Statistics of one quantity over the uniformly spaced output times.
@@ -77,7 +77,11 @@ pub fn stats(v: &[f64]) -> Stats {
         s.last().copied().unwrap_or(f64::NAN),
     );
     let nb = 40;
-    let width = if max > min { (max - min) / nb as f64 } else { 1.0 };
+    let width = if max > min {
+        (max - min) / nb as f64
+    } else {
+        1.0
+    };
     let edges: Vec<f64> = (0..=nb).map(|i| min + width * i as f64).collect();
     let mut counts = vec![0usize; nb];
     for &x in v {
@@ -230,9 +234,8 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DynamicsError + '_ {
 
 /// Serialises a 2-D float64 array as NumPy `.npy` (version 1.0, C order).
 pub fn npy_bytes(data: &[f64], n_rows: usize, n_cols: usize) -> Vec<u8> {
-    let mut header = format!(
-        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({n_rows}, {n_cols}), }}"
-    );
+    let mut header =
+        format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({n_rows}, {n_cols}), }}");
     let total = 10 + header.len() + 1;
     let pad = (64 - total % 64) % 64;
     header.push_str(&" ".repeat(pad));
@@ -327,7 +330,8 @@ pub fn plot_timeseries(result: &SimResult, path: &Path) -> Result<(), DynamicsEr
     for s in &result.histories {
         per[s.particle].push((s.t_s, s.f_n));
     }
-    let series: [(&str, &str, Vec<(f64, f64)>); 4] = [
+    type Series<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
+    let series: [Series; 4] = [
         (
             "total normal force F_N",
             "F_N / N",
@@ -336,7 +340,9 @@ pub fn plot_timeseries(result: &SimResult, path: &Path) -> Result<(), DynamicsEr
         (
             "loaded particles",
             "n_loaded",
-            idx.iter().map(|&i| (ts.t_s[i], ts.n_loaded[i] as f64)).collect(),
+            idx.iter()
+                .map(|&i| (ts.t_s[i], ts.n_loaded[i] as f64))
+                .collect(),
         ),
         (
             "gap height h0",
@@ -346,7 +352,9 @@ pub fn plot_timeseries(result: &SimResult, path: &Path) -> Result<(), DynamicsEr
         (
             "gap velocity dh0/dt",
             "dh0/dt / (mm/s)",
-            idx.iter().map(|&i| (ts.t_s[i], ts.h0dot_m_per_s[i] * 1e3)).collect(),
+            idx.iter()
+                .map(|&i| (ts.t_s[i], ts.h0dot_m_per_s[i] * 1e3))
+                .collect(),
         ),
     ];
     let range = |pts: &[(f64, f64)]| {

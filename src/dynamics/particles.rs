@@ -70,7 +70,11 @@ pub fn rot_z(phi: f64) -> Matrix3<f64> {
 
 /// Draws a rotation (ξ3, ξ4, ξ5) from `rng`.
 pub fn draw_rotation(rng: &mut ChaCha8Rng) -> Matrix3<f64> {
-    let (a, b, c) = (rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>());
+    let (a, b, c) = (
+        rng.random::<f64>(),
+        rng.random::<f64>(),
+        rng.random::<f64>(),
+    );
     sample_rotation_eq4(a, b, c)
 }
 

@@ -1,6 +1,9 @@
 //! The event-driven simulation of SPEC §2 (see the module docs of
 //! [`crate::dynamics`] for the scheme). Entry point: [`simulate`].
 
+// `!(x > 0.0)` is used on purpose: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::config::{InitialParticle, SimConfig};
 use super::integrator::{hermite, ros2_step, Ros2Work, StructuredJacobian};
 use super::particles::{
@@ -440,7 +443,9 @@ impl<'a> Model<'a> {
                 }
             }
             PosEvent::Exit => {
-                let i = self.slots[k].current.expect("exit scheduled inside an interval");
+                let i = self.slots[k]
+                    .current
+                    .expect("exit scheduled inside an interval");
                 let theta_out = self.slots[k].st.intervals[i].theta_out_rad;
                 let p = self.particle_force(k, t, y[0], y[1], y[3 + k]);
                 if p.f_load_n > 0.0 {
@@ -525,7 +530,12 @@ pub fn load_weight_eq2(zdot2_m_per_s: f64, disc_speed_m_per_s: f64) -> (f64, f64
 
 /// Eq. 3 as a first-order system: `(ż2, z̈2)` with `m2·z̈2 = −m2·g + F_N`.
 #[inline]
-pub fn equation_of_motion_eq3(zdot2_m_per_s: f64, f_n: f64, m2_kg: f64, g_m_per_s2: f64) -> (f64, f64) {
+pub fn equation_of_motion_eq3(
+    zdot2_m_per_s: f64,
+    f_n: f64,
+    m2_kg: f64,
+    g_m_per_s2: f64,
+) -> (f64, f64) {
     (zdot2_m_per_s, -g_m_per_s2 + f_n / m2_kg)
 }
 
@@ -552,7 +562,10 @@ pub fn simulate_with(
         return Err(DynamicsError::InvalidConfig {
             field: "initial_particles".into(),
             value: initial.len().to_string(),
-            reason: format!("more prescribed particles than n_particles = {}", config.n_particles),
+            reason: format!(
+                "more prescribed particles than n_particles = {}",
+                config.n_particles
+            ),
         });
     }
     for (i, p) in initial.iter().enumerate() {
@@ -716,17 +729,35 @@ pub fn simulate_with(
                 reason: format!("step size underflow ({step:e} s)"),
             });
         }
-        ros2_step(t, step, &y, &f0, &jac, &mut work, &mut y1, &mut err, |tt, yy, dd| {
-            model.rhs(tt, yy, dd, None)
-        });
+        ros2_step(
+            t,
+            step,
+            &y,
+            &f0,
+            &jac,
+            &mut work,
+            &mut y1,
+            &mut err,
+            |tt, yy, dd| model.rhs(tt, yy, dd, None),
+        );
         let e = error_norm(&model, &y, &y1, &err, rtol);
         if !(e <= 1.0) {
             model.c.steps_rejected += 1;
-            let fac = if e.is_finite() { (0.9 / e.sqrt()).clamp(0.2, 1.0) } else { 0.2 };
+            let fac = if e.is_finite() {
+                (0.9 / e.sqrt()).clamp(0.2, 1.0)
+            } else {
+                0.2
+            };
             tau = step * fac;
             continue;
         }
-        let t1 = if hits_end { t_end } else if hits_pos { t_pos } else { t + step };
+        let t1 = if hits_end {
+            t_end
+        } else if hits_pos {
+            t_pos
+        } else {
+            t + step
+        };
         model.rhs(t1, &y1, &mut f1, Some(&mut jac_dummy));
         // Contact / hold events inside the step.
         flagged.clear();
@@ -782,9 +813,17 @@ pub fn simulate_with(
             if te < t1 - 1e-13 * (1.0 + t) {
                 // Retake the step up to the event.
                 let s2 = te - t;
-                ros2_step(t, s2, &y, &f0, &jac, &mut work, &mut y1, &mut err, |tt, yy, dd| {
-                    model.rhs(tt, yy, dd, None)
-                });
+                ros2_step(
+                    t,
+                    s2,
+                    &y,
+                    &f0,
+                    &jac,
+                    &mut work,
+                    &mut y1,
+                    &mut err,
+                    |tt, yy, dd| model.rhs(tt, yy, dd, None),
+                );
                 let e2 = error_norm(&model, &y, &y1, &err, rtol);
                 if !(e2 <= 1.0) {
                     model.c.steps_rejected += 1;
@@ -954,7 +993,8 @@ struct Outputs {
 impl Outputs {
     fn new(cfg: &SimConfig, n_out: usize) -> Self {
         let t_settle = cfg.settle_travel_m / cfg.v_t_m_per_s;
-        let stats_start = ((t_settle / cfg.output_dt_s).ceil() as usize).min(n_out.saturating_sub(1));
+        let stats_start =
+            ((t_settle / cfg.output_dt_s).ceil() as usize).min(n_out.saturating_sub(1));
         Outputs {
             dt: cfg.output_dt_s,
             n_out,
@@ -989,17 +1029,22 @@ impl Outputs {
             if to > t1 + 1e-12 * (1.0 + t1) {
                 break;
             }
-            let s = if step > 0.0 { ((to - t0) / step).clamp(0.0, 1.0) } else { 0.0 };
+            let s = if step > 0.0 {
+                ((to - t0) / step).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             for i in 0..self.yi.len() {
                 self.yi[i] = hermite(s, step, y0[i], f0[i], y1[i], f1[i]);
             }
             let (z2, v) = (self.yi[0], self.yi[1]);
             let mut f_n = 0.0;
             let mut n_loaded = 0u32;
-            let record = self.record_histories && self.next % self.stride == 0;
+            let record = self.record_histories && self.next.is_multiple_of(self.stride);
             for k in 0..model.n() {
                 let phi = self.yi[3 + k];
-                let active = model.slots[k].st.in_footprint && model.slots[k].st.motion != Motion::Held;
+                let active =
+                    model.slots[k].st.in_footprint && model.slots[k].st.motion != Motion::Held;
                 let (p, dz2, extra) = if active {
                     let p = model.particle_force(k, to, z2, v, phi);
                     let (dz2, ex2) = if p.f_load_n > 0.0 {

@@ -318,10 +318,16 @@ fn run_commands(job: &RunnerJob, opts: &RunnerOptions, bar: &ProgressBar, start:
             }
         }
         cmd.envs(&c.env);
-        // SAFETY: the closure only calls the async-signal-safe prctl(2).
+        // SAFETY: the closure only calls async-signal-safe functions
+        // (prctl, getppid, _exit). If the runner died between fork and
+        // prctl, the signal would never come: the child then exits at once.
+        let runner_pid = std::process::id() as libc::pid_t;
         unsafe {
-            cmd.pre_exec(|| {
+            cmd.pre_exec(move || {
                 libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+                if libc::getppid() != runner_pid {
+                    libc::_exit(137);
+                }
                 Ok(())
             });
         }

@@ -312,7 +312,10 @@ fn search(
     // Refine.
     let mut reps: Vec<(Vector3<f64>, CriticalKind)> = Vec::new();
     for &(i, kind) in &detections {
-        match refine(hull, &grid.points[i], kind, spacing, hints[i]) {
+        let refined = refine(hull, &grid.points[i], kind, spacing, hints[i]).or_else(|| {
+            refine(hull, &grid.points[i ^ 1], kind, spacing, [hints[i][1], hints[i][0]]).map(|r| -r)
+        });
+        match refined {
             Some(r) => {
                 let r = canonical_sign(r);
                 if reps.iter().any(|(q, _)| angle_between(q, &r) < 1e-7) {
@@ -496,6 +499,14 @@ fn refine(
     let mut s = spacing / 2.0;
     let mut hint = hint;
     let scale = hull.radius_m;
+    // Few nearly active vertices at the detection's own scale: enumerate
+    // there directly (exact and robust for polyhedra with few vertices).
+    let (t, b) = active_sets(hull, &c, 2.0 * scale * (K as f64) * s);
+    if t.len() * b.len() <= 64 {
+        if let Some(r) = enumerate_near(hull, &c, 2.0 * (K as f64) * s, kind) {
+            return Some(r);
+        }
+    }
     for _attempt in 0..4 {
         let mut settled = false;
         for _ in 0..200 {

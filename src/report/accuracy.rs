@@ -98,7 +98,22 @@ pub fn fe_ladder_rows(results_dir: &Path) -> Vec<KnobRow> {
         let parsed: Option<serde_json::Value> = std::fs::read_to_string(f)
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok());
-        let note = format!("FE ladder file {}", f.display());
+        let mut note = format!("FE ladder file {}", f.display());
+        if let Some(v) = &parsed {
+            for k in ["backend", "indenter", "fit"] {
+                if let Some(x) = v.get(k).and_then(|x| x.as_str()) {
+                    note.push_str(&format!("; {k}: {x}"));
+                }
+            }
+            if let Some(d) = v.get("probe_depths_mm").and_then(|x| x.as_array()) {
+                let d: Vec<String> = d
+                    .iter()
+                    .filter_map(|x| x.as_f64())
+                    .map(|x| x.to_string())
+                    .collect();
+                note.push_str(&format!("; probe depths {} mm", d.join(", ")));
+            }
+        }
         let Some(v) = parsed else {
             rows.push(KnobRow {
                 knob: "FE level".into(),
@@ -114,18 +129,34 @@ pub fn fe_ladder_rows(results_dir: &Path) -> Vec<KnobRow> {
             .as_array()
             .or_else(|| v.get("levels").and_then(|x| x.as_array()))
             .or_else(|| v.get("rows").and_then(|x| x.as_array()))
+            .or_else(|| v.get("runs").and_then(|x| x.as_array()))
             .cloned()
             .unwrap_or_default();
         for item in arr {
-            let Some(obj) = item.as_object() else { continue };
-            let setting = ["level", "accuracy", "name"]
+            let Some(obj) = item.as_object() else {
+                continue;
+            };
+            let mut setting = ["level", "accuracy", "name"]
                 .iter()
                 .find_map(|k| obj.get(*k).and_then(|x| x.as_str()).map(str::to_owned))
                 .unwrap_or_else(|| "?".into());
+            if let Some(m) = obj.get("material").and_then(|x| x.as_str()) {
+                setting = format!("{setting} ({m})");
+            }
+            // A number, or the largest |value| of an array of numbers
+            // (e.g. errors at several probe depths; nulls skipped).
             let find = |pat: &str| {
                 obj.iter()
                     .filter(|(k, _)| k.to_lowercase().contains(pat))
-                    .find_map(|(k, x)| x.as_f64().map(|x| (k.clone(), x)))
+                    .find_map(|(k, x)| match x {
+                        serde_json::Value::Array(a) => a
+                            .iter()
+                            .filter_map(|y| y.as_f64())
+                            .map(f64::abs)
+                            .reduce(f64::max)
+                            .map(|m| (format!("max over entries of {k}"), m)),
+                        _ => x.as_f64().map(|x| (k.clone(), x)),
+                    })
             };
             let err = find("err");
             let wall = find("wall");
@@ -199,11 +230,7 @@ impl RunStats {
 /// reference. The error is the largest of the relative errors of mean F_N,
 /// std F_N and mean h0; `scene` describes the fixed scene.
 pub fn rtol_rows(runs: &[(f64, RunStats)], scene: &str) -> Vec<KnobRow> {
-    let Some(reference) = runs
-        .iter()
-        .min_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|r| r.1)
-    else {
+    let Some(reference) = runs.iter().min_by(|a, b| a.0.total_cmp(&b.0)).map(|r| r.1) else {
         return Vec::new();
     };
     let mut sorted = runs.to_vec();
@@ -249,16 +276,17 @@ pub fn rtol_trajectory_rows(runs: &[(f64, Vec<f64>, f64, u64)], scene: &str) -> 
         .iter()
         .map(|(rtol, h, wall, steps)| {
             let n = h.len().min(h_ref.len());
-            let e = (0..n)
-                .map(|i| (h[i] - h_ref[i]).abs())
-                .fold(0.0, f64::max);
+            let e = (0..n).map(|i| (h[i] - h_ref[i]).abs()).fold(0.0, f64::max);
             KnobRow {
                 knob: "integrator rtol (trajectory)".into(),
                 setting: format!("{rtol:.0e}"),
                 error: Some(e / scale),
                 error_measure: "max_t |h0(t) − h0_ref(t)| / mean h0_ref".into(),
                 wall_time_s: Some(*wall),
-                note: format!("{scene}; max |Δh0| = {:.3e} µm, {n} output times, {steps} steps", e * 1e6),
+                note: format!(
+                    "{scene}; max |Δh0| = {:.3e} µm, {n} output times, {steps} steps",
+                    e * 1e6
+                ),
             }
         })
         .collect()
@@ -421,11 +449,17 @@ pub fn orientation_rows(
         let (wall, cost_note) = match &per_job_s {
             Some((t, src)) => (
                 Some(t * 2.0 * n_orient as f64),
-                format!("est. FE time = {} jobs × {t:.1} s/job ({src})", 2 * n_orient),
+                format!(
+                    "est. FE time = {} jobs × {t:.1} s/job ({src})",
+                    2 * n_orient
+                ),
             ),
             None => (
                 Some(build_s),
-                format!("wall = analytic build; FE cost would be {} jobs", 2 * n_orient),
+                format!(
+                    "wall = analytic build; FE cost would be {} jobs",
+                    2 * n_orient
+                ),
             ),
         };
         rows.push(KnobRow {
@@ -497,8 +531,11 @@ pub fn write_accuracy(
     let p = dir.join("accuracy.md");
     crate::util::atomic_write(&p, md.as_bytes()).map_err(io(&p))?;
     let p = dir.join("accuracy.json");
-    crate::util::atomic_write_json(&p, &serde_json::json!({ "format": "tribo-accuracy/1", "rows": rows }))
-        .map_err(io(&p))?;
+    crate::util::atomic_write_json(
+        &p,
+        &serde_json::json!({ "format": "tribo-accuracy/1", "rows": rows }),
+    )
+    .map_err(io(&p))?;
     Ok(table)
 }
 
@@ -513,7 +550,14 @@ fn draw_accuracy_png(path: &Path, rows: &[KnobRow]) -> Result<(), AccuracyError>
     // table only.
     let pts: Vec<(&str, f64, f64, &str)> = rows
         .iter()
-        .filter_map(|r| Some((r.knob.as_str(), r.wall_time_s?, r.error?, r.setting.as_str())))
+        .filter_map(|r| {
+            Some((
+                r.knob.as_str(),
+                r.wall_time_s?,
+                r.error?,
+                r.setting.as_str(),
+            ))
+        })
         .filter(|p| p.1 > 0.0 && p.2 > 0.0)
         .collect();
     let positive: Vec<f64> = pts.iter().map(|p| p.2).filter(|e| *e > 0.0).collect();
@@ -534,7 +578,10 @@ fn draw_accuracy_png(path: &Path, rows: &[KnobRow]) -> Result<(), AccuracyError>
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption("error vs wall time per accuracy knob", ("sans-serif", 22).into_font())
+        .caption(
+            "error vs wall time per accuracy knob",
+            ("sans-serif", 22).into_font(),
+        )
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(70)
@@ -569,7 +616,9 @@ fn draw_accuracy_png(path: &Path, rows: &[KnobRow]) -> Result<(), AccuracyError>
             .draw_series(LineSeries::new(series.clone(), colour.stroke_width(2)))
             .map_err(|e| err(e.to_string()))?
             .label(*knob)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
         chart
             .draw_series(series.iter().map(|&p| Circle::new(p, 4, colour.filled())))
             .map_err(|e| err(e.to_string()))?;
@@ -621,6 +670,22 @@ mod tests {
         assert_eq!(rows[0].setting, "draft");
         assert_eq!(rows[0].error, Some(0.04));
         assert_eq!(rows[0].wall_time_s, Some(3.5));
+    }
+
+    #[test]
+    fn ladder_runs_with_error_arrays_take_the_largest() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(
+            dir.path().join("ladder-freefem.json"),
+            r#"{"backend":"freefem","runs":[{"level":"draft","material":"copper","wall_s":16.8,"err_vs_finest":[null,0.05,-0.07,0.01]}]}"#,
+        )
+        .unwrap();
+        let rows = fe_ladder_rows(dir.path());
+        assert_eq!(rows.len(), 1);
+        assert_eq!(rows[0].setting, "draft (copper)");
+        assert_eq!(rows[0].error, Some(0.07));
+        assert_eq!(rows[0].wall_time_s, Some(16.8));
+        assert!(rows[0].note.contains("backend: freefem"));
     }
 
     #[test]

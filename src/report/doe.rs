@@ -261,7 +261,12 @@ pub fn point_summaries(runs: &[RunRecord]) -> Vec<PointSummary> {
 }
 
 /// The three plotted quantities: (name, unit label, scale to the unit, accessor).
-type Quantity = (&'static str, &'static str, f64, fn(&RunSamples) -> &Vec<f64>);
+type Quantity = (
+    &'static str,
+    &'static str,
+    f64,
+    fn(&RunSamples) -> &Vec<f64>,
+);
 
 const QUANTITIES: [Quantity; 3] = [
     ("h0", "h0 / mm", 1e3, |s| &s.h0_m),
@@ -392,7 +397,13 @@ pub fn write_report(
     for p in &points {
         let ci = |m: &Option<MeanInterval>, k: f64, digits: usize| match m {
             Some(m) if m.half_width.is_finite() => {
-                format!("{:.*} ± {:.*}", digits, m.mean * k, digits, m.half_width * k)
+                format!(
+                    "{:.*} ± {:.*}",
+                    digits,
+                    m.mean * k,
+                    digits,
+                    m.half_width * k
+                )
             }
             Some(m) => format!("{:.*} (1 seed)", digits, m.mean * k),
             None => "–".into(),
@@ -557,12 +568,23 @@ fn draw_factor_png(
     for (panel, (qname, qlabel, k, q)) in panels.iter().zip(QUANTITIES) {
         let data: Vec<Vec<f64>> = pooled
             .iter()
-            .map(|runs| runs.iter().flat_map(|s| q(s).iter().map(|v| v * k)).collect())
+            .map(|runs| {
+                runs.iter()
+                    .flat_map(|s| q(s).iter().map(|v| v * k))
+                    .collect()
+            })
             .collect();
-        let all: Vec<f64> = data.iter().flatten().copied().filter(|v| v.is_finite()).collect();
+        let all: Vec<f64> = data
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|v| v.is_finite())
+            .collect();
         let (mut lo, mut hi) = all
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
         if !(lo.is_finite() && hi.is_finite()) {
             lo = 0.0;
             hi = 1.0;
@@ -624,11 +646,20 @@ fn draw_factor_png(
                 .map_err(|e| err(e.to_string()))?;
             chart
                 .draw_series([
-                    PathElement::new(vec![(x - 0.08, s.median), (x + 0.08, s.median)], RED.stroke_width(2)),
+                    PathElement::new(
+                        vec![(x - 0.08, s.median), (x + 0.08, s.median)],
+                        RED.stroke_width(2),
+                    ),
                     PathElement::new(vec![(x, s.min), (x, s.q1)], BLACK.stroke_width(1)),
                     PathElement::new(vec![(x, s.q3), (x, s.max)], BLACK.stroke_width(1)),
-                    PathElement::new(vec![(x - 0.05, s.min), (x + 0.05, s.min)], BLACK.stroke_width(1)),
-                    PathElement::new(vec![(x - 0.05, s.max), (x + 0.05, s.max)], BLACK.stroke_width(1)),
+                    PathElement::new(
+                        vec![(x - 0.05, s.min), (x + 0.05, s.min)],
+                        BLACK.stroke_width(1),
+                    ),
+                    PathElement::new(
+                        vec![(x - 0.05, s.max), (x + 0.05, s.max)],
+                        BLACK.stroke_width(1),
+                    ),
                 ])
                 .map_err(|e| err(e.to_string()))?;
             chart
@@ -650,8 +681,12 @@ fn draw_topography_png(path: &Path, points: &[PointSummary]) -> Result<(), DoeEr
     let panels = root.split_evenly((1, 2));
     type Pick = fn(&PointSummary) -> &Option<MeanInterval>;
     let specs: [(&str, &str, f64, Pick); 2] = [
-        ("maximum imprint depth", "depth / µm", 1e6, |p| &p.max_depth_m),
-        ("processed area", "A_pro / A_tot / %", 100.0, |p| &p.processed_fraction),
+        ("maximum imprint depth", "depth / µm", 1e6, |p| {
+            &p.max_depth_m
+        }),
+        ("processed area", "A_pro / A_tot / %", 100.0, |p| {
+            &p.processed_fraction
+        }),
     ];
     let names: Vec<String> = points.iter().map(|p| short_name(&p.scene)).collect();
     for (panel, (title, ylabel, k, pick)) in panels.iter().zip(specs) {
@@ -659,7 +694,11 @@ fn draw_topography_png(path: &Path, points: &[PointSummary]) -> Result<(), DoeEr
             .iter()
             .map(|p| {
                 pick(p).map(|m| {
-                    let hw = if m.half_width.is_finite() { m.half_width } else { 0.0 };
+                    let hw = if m.half_width.is_finite() {
+                        m.half_width
+                    } else {
+                        0.0
+                    };
                     (m.mean * k, hw * k)
                 })
             })
@@ -705,8 +744,14 @@ fn draw_topography_png(path: &Path, points: &[PointSummary]) -> Result<(), DoeEr
             chart
                 .draw_series([
                     PathElement::new(vec![(x, m - h), (x, m + h)], BLACK.stroke_width(2)),
-                    PathElement::new(vec![(x - 0.1, m - h), (x + 0.1, m - h)], BLACK.stroke_width(2)),
-                    PathElement::new(vec![(x - 0.1, m + h), (x + 0.1, m + h)], BLACK.stroke_width(2)),
+                    PathElement::new(
+                        vec![(x - 0.1, m - h), (x + 0.1, m - h)],
+                        BLACK.stroke_width(2),
+                    ),
+                    PathElement::new(
+                        vec![(x - 0.1, m + h), (x + 0.1, m + h)],
+                        BLACK.stroke_width(2),
+                    ),
                 ])
                 .map_err(|e| err(e.to_string()))?;
         }

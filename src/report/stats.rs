@@ -315,7 +315,10 @@ mod tests {
         let ci = MeanInterval::t_interval(&x, 0.95).unwrap();
         let expect = 2.364_624 * s.std / 8f64.sqrt();
         assert!((ci.half_width - expect).abs() < 1e-4, "{}", ci.half_width);
-        assert!(MeanInterval::t_interval(&[1.0], 0.95).unwrap().half_width.is_nan());
+        assert!(MeanInterval::t_interval(&[1.0], 0.95)
+            .unwrap()
+            .half_width
+            .is_nan());
     }
 
     #[test]

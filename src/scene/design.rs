@@ -77,11 +77,20 @@ pub fn load_design(design: &str) -> Result<Vec<Scene>, DesignError> {
     if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
         return Err(DesignError::Design {
             design: design.into(),
-            reason: format!("two scenes are named {:?}; scene names must be unique", w[0]),
+            reason: format!(
+                "two scenes are named {:?}; scene names must be unique",
+                w[0]
+            ),
         });
     }
     Ok(scenes)
 }
+
+/// A failed run: (scene, seed, error).
+pub type Failure = (String, u64, String);
+
+/// Called after every run with (scene, seed, record or error).
+pub type OnDone<'a> = dyn Fn(&str, u64, Result<&RunRecord, &str>) + Sync + 'a;
 
 /// How to run a design.
 #[derive(Debug, Clone)]
@@ -101,8 +110,8 @@ pub struct DoeOptions {
 pub struct DoeOutcome {
     /// The successful runs, in design order (scene, then seed).
     pub runs: Vec<RunRecord>,
-    /// Failed runs: (scene, seed, error).
-    pub failures: Vec<(String, u64, String)>,
+    /// Failed runs.
+    pub failures: Vec<Failure>,
     /// The report files.
     pub files: ReportFiles,
 }
@@ -115,7 +124,7 @@ pub fn run_design(
     scenes: &[Scene],
     out: &Path,
     opts: &DoeOptions,
-    on_done: &(dyn Fn(&str, u64, Result<&RunRecord, &str>) + Sync),
+    on_done: &OnDone<'_>,
 ) -> Result<DoeOutcome, DesignError> {
     let jobs: Vec<Scene> = scenes
         .iter()
@@ -134,7 +143,7 @@ pub fn run_design(
             jobs: opts.jobs,
             reason: e.to_string(),
         })?;
-    let results: Vec<Result<(RunRecord, RunSamples), (String, u64, String)>> = pool.install(|| {
+    let results: Vec<Result<(RunRecord, RunSamples), Failure>> = pool.install(|| {
         jobs.par_iter()
             .with_max_len(1)
             .map(|s| {

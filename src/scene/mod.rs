@@ -788,7 +788,11 @@ impl Scene {
         if !FE_LEVELS.contains(&self.fe.level.as_str()) {
             return Err(bad(
                 "fe.level",
-                format!("{:?}; expected one of {}", self.fe.level, FE_LEVELS.join(", ")),
+                format!(
+                    "{:?}; expected one of {}",
+                    self.fe.level,
+                    FE_LEVELS.join(", ")
+                ),
             ));
         }
         let m = &self.materials;
@@ -797,7 +801,10 @@ impl Scene {
             ("materials.disc.youngs_modulus_pa", m.disc.youngs_modulus_pa),
             ("materials.disc.yield_stress_pa", m.disc.yield_stress_pa),
             ("materials.specimen.density_kg_m3", m.specimen.density_kg_m3),
-            ("materials.specimen.youngs_modulus_pa", m.specimen.youngs_modulus_pa),
+            (
+                "materials.specimen.youngs_modulus_pa",
+                m.specimen.youngs_modulus_pa,
+            ),
             ("materials.specimen.jc_a_pa", m.specimen.jc_a_pa),
             ("materials.specimen.jc_n", m.specimen.jc_n),
         ] {
@@ -811,7 +818,7 @@ impl Scene {
                 return Err(bad(k, format!("{v} must lie in [0, 0.5)")));
             }
         }
-        if !(m.specimen.jc_b_pa >= 0.0) {
+        if m.specimen.jc_b_pa.is_nan() || m.specimen.jc_b_pa < 0.0 {
             return Err(bad(
                 "materials.specimen.jc_b_pa",
                 format!("{} must be ≥ 0", m.specimen.jc_b_pa),
@@ -819,7 +826,10 @@ impl Scene {
         }
         let t = &self.tribometer;
         for (k, v) in [
-            ("tribometer.disc_reference_radius_m", t.disc_reference_radius_m),
+            (
+                "tribometer.disc_reference_radius_m",
+                t.disc_reference_radius_m,
+            ),
             ("tribometer.specimen_length_y_m", t.specimen_length_y_m),
             ("tribometer.specimen_width_x_m", t.specimen_width_x_m),
             ("tribometer.chamfer_width_m", t.chamfer_width_m),
@@ -841,13 +851,15 @@ impl Scene {
                 "two chamfers must be shorter than the specimen length".into(),
             ));
         }
-        if !(t.sector_r_max_m > t.sector_r_min_m) {
+        if t.sector_r_max_m.partial_cmp(&t.sector_r_min_m) != Some(std::cmp::Ordering::Greater) {
             return Err(bad(
                 "tribometer.sector_r_max_m",
                 "must be larger than sector_r_min_m".into(),
             ));
         }
-        if !(t.sector_theta_max_rad > t.sector_theta_min_rad) {
+        if t.sector_theta_max_rad.partial_cmp(&t.sector_theta_min_rad)
+            != Some(std::cmp::Ordering::Greater)
+        {
             return Err(bad(
                 "tribometer.sector_theta_max_rad",
                 "must be larger than sector_theta_min_rad".into(),
@@ -868,7 +880,10 @@ impl Scene {
         }
         let i = &self.integrator;
         if !(i.rtol > 0.0 && i.rtol < 1.0) {
-            return Err(bad("integrator.rtol", format!("{} must lie in (0, 1)", i.rtol)));
+            return Err(bad(
+                "integrator.rtol",
+                format!("{} must lie in (0, 1)", i.rtol),
+            ));
         }
         if let Some(h) = i.max_step_s {
             positive("integrator.max_step_s", h)?;
@@ -878,7 +893,10 @@ impl Scene {
         }
         positive("integrator.output_dt_s", i.output_dt_s)?;
         positive("topography.resolution_m", self.topography.resolution_m)?;
-        positive("topography.substep_fraction", self.topography.substep_fraction)?;
+        positive(
+            "topography.substep_fraction",
+            self.topography.substep_fraction,
+        )?;
         if let Some(lib) = &self.curves.library {
             if lib.trim().is_empty() {
                 return Err(bad(
@@ -920,6 +938,7 @@ impl Scene {
     /// one to one onto [`crate::dynamics::Effects`]; `topography` also
     /// switches on the per-particle histories, because the tracks come from
     /// them.
+    #[allow(clippy::needless_update)]
     pub fn sim_config(&self) -> crate::dynamics::SimConfig {
         let e = &self.effects;
         let t = &self.tribometer;
@@ -959,8 +978,8 @@ impl Scene {
                 particle_histories: e.contains(Effect::ParticleHistories)
                     || e.contains(Effect::Topography),
             },
-            // Fields the scene does not set (prescribed initial particles)
-            // keep the dynamics defaults.
+            // Fields the scene does not set (the dynamics stage may add
+            // some) keep the dynamics defaults.
             ..Default::default()
         }
     }

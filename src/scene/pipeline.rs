@@ -144,7 +144,7 @@ pub fn resolve_library(
 ) -> Result<ResolvedLibrary, PipelineError> {
     match resolve::library(scene, particle, &opts.root, opts.fe_jobs) {
         Err(ResolveError::FeMissing { commands, .. }) if opts.run_fe_with.is_some() => {
-            let exe = opts.run_fe_with.as_ref().map(PathBuf::as_path).unwrap_or(Path::new("tribo"));
+            let exe = opts.run_fe_with.as_deref().unwrap_or(Path::new("tribo"));
             for args in [&commands.prepare, &commands.run] {
                 let line = format!("tribo {}", args.join(" "));
                 eprintln!("running {line}");
@@ -172,7 +172,11 @@ pub fn resolve_library(
 }
 
 /// Runs `scene` and writes its files into `out_dir` (module docs).
-pub fn run_scene(scene: &Scene, out_dir: &Path, opts: &RunOptions) -> Result<SceneRun, PipelineError> {
+pub fn run_scene(
+    scene: &Scene,
+    out_dir: &Path,
+    opts: &RunOptions,
+) -> Result<SceneRun, PipelineError> {
     let wall = Instant::now();
     let name = scene.name.clone();
     let fx = &scene.effects;
@@ -187,11 +191,12 @@ pub fn run_scene(scene: &Scene, out_dir: &Path, opts: &RunOptions) -> Result<Sce
         eprintln!("warning: scene {name}: particle: {w}");
     }
     let lib = resolve_library(scene, &particle, opts)?;
-    let table = CurveTable::new(&lib.library, &lib.label).map_err(|cause| PipelineError::Table {
-        scene: name.clone(),
-        label: lib.label.clone(),
-        cause,
-    })?;
+    let table =
+        CurveTable::new(&lib.library, &lib.label).map_err(|cause| PipelineError::Table {
+            scene: name.clone(),
+            label: lib.label.clone(),
+            cause,
+        })?;
     let cfg = scene.sim_config();
     let sim = crate::dynamics::simulate(&cfg, &table).map_err(|cause| PipelineError::Dynamics {
         scene: name.clone(),
@@ -234,7 +239,10 @@ pub fn run_scene(scene: &Scene, out_dir: &Path, opts: &RunOptions) -> Result<Sce
         .map_err(topo_err)?;
         topo_wall = t0.elapsed().as_secs_f64();
         for (file, w) in [
-            ("depth.npy", DepthMap::write_npy as fn(&DepthMap, &Path) -> Result<(), TopographyError>),
+            (
+                "depth.npy",
+                DepthMap::write_npy as fn(&DepthMap, &Path) -> Result<(), TopographyError>,
+            ),
             ("depth.vti", DepthMap::write_vti),
             ("topography.json", DepthMap::write_summary_json),
         ] {

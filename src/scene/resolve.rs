@@ -91,7 +91,9 @@ impl FeCommands {
     /// `tribo fe-prepare … && tribo fe-run …` as one shell line.
     pub fn shell_line(&self) -> String {
         let quote = |a: &String| {
-            if a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=".contains(c)) {
+            if a.chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_./=".contains(c))
+            {
                 a.clone()
             } else {
                 format!("'{}'", a.replace('\'', "'\\''"))
@@ -411,7 +413,8 @@ pub fn analytic_library(
             )
         }
         _ => {
-            let set = crate::particle::support::support_orientations(particle, scene.fe.extra_pairs);
+            let set =
+                crate::particle::support::support_orientations(particle, scene.fe.extra_pairs);
             let o: Vec<_> = set
                 .orientations
                 .iter()

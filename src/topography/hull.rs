@@ -1,6 +1,7 @@
 //! The particle's convex hull as the topography uses it: vertices, the edge
-//! graph (for hill-climbing to the top vertex and walking the cap), and the
-//! hull's facets as planes `n·v ≤ d` in the body frame.
+//! graph (for hill-climbing to the top vertex and walking the cap), the
+//! triangles with outward normals, and the facets (coplanar triangles
+//! merged) as planes `n·v ≤ d` in the body frame.
 //!
 //! # Upper envelope of a convex body
 //! A convex polytope is the intersection of its facet half-spaces
@@ -14,14 +15,21 @@
 //! where the line meets the body, i.e. where `max_{down} c_j / n_jz ≤ z_upper`
 //! and every vertical condition holds ([`ParticleHull::upper_envelope_body_m`]).
 //!
+//! # The visible triangles (the stamping kernel)
+//! Equivalently, seen from above, the upper surface is made of the hull's
+//! upward-facing triangles (`n_z > 0`); their projections tile the hull's
+//! shadow without overlap, and over each one z_upper is that triangle's
+//! plane. The kernel rasterises these projections (see `stamp.rs`); the
+//! facet form above is the independent reference it is tested against, and
+//! both are tested against ray casting.
+//!
 //! # The cap
 //! For the imprint only the part of the hull within Δz2 of its top matters:
-//! the cap `C = hull ∩ {z > z_top − Δz2}`. C is the intersection of the
-//! half-spaces of the hull facets that reach into `z > z_top − Δz2` (every
-//! other facet is redundant for C), so the kernel evaluates only those. They
-//! are exactly the facets incident to the hull vertices above that level, and
-//! those vertices form a connected part of the edge graph (a linear function
-//! on a convex polytope), found by a walk from the top vertex.
+//! the cap `C = hull ∩ {z > z_top − Δz2}`. Its upper surface consists of
+//! the upward triangles that reach above `z_top − Δz2`, i.e. the triangles
+//! incident to hull vertices above that level; those vertices form a
+//! connected part of the edge graph (the super-level set of a linear
+//! function on a convex polytope), found by a walk from the top vertex.
 
 use crate::topography::TopographyError;
 use nalgebra::{Matrix3, Point3, Vector3};
@@ -81,7 +89,9 @@ impl ParticleHull {
         {
             return Err(TopographyError::DegenerateHull {
                 n_points: n_in,
-                reason: format!("a vertex has a non-finite coordinate ({p:?}); fix the particle mesh"),
+                reason: format!(
+                    "a vertex has a non-finite coordinate ({p:?}); fix the particle mesh"
+                ),
             });
         }
         // Remove exact and near-exact duplicates (parry panics or fails on them).
@@ -104,7 +114,7 @@ impl ParticleHull {
                 )
             })
             .collect();
-        keyed.sort_by(|a, b| a.0.cmp(&b.0));
+        keyed.sort_by_key(|a| a.0);
         keyed.dedup_by(|a, b| a.0 == b.0);
         if keyed.len() < 4 {
             return Err(TopographyError::DegenerateHull {
@@ -209,7 +219,8 @@ impl ParticleHull {
         for (ti, t) in tris.iter().enumerate() {
             let f = facet_of_tri[ti] as usize;
             for &v in t {
-                facet_offset_m[f] = facet_offset_m[f].max(facet_normal_body[f].dot(&verts[v as usize]));
+                facet_offset_m[f] =
+                    facet_offset_m[f].max(facet_normal_body[f].dot(&verts[v as usize]));
             }
         }
         // Vertex adjacency (unique edges) and vertex → facet incidence.
@@ -249,7 +260,7 @@ impl ParticleHull {
             .iter()
             .map(|v| (v - centroid).norm())
             .fold(0.0, f64::max);
-        if !(volume_m3 > 1e-9 * span.powi(3)) {
+        if volume_m3.is_nan() || volume_m3 <= 1e-9 * span.powi(3) {
             return Err(degenerate(format!(
                 "the hull has (almost) no volume ({volume_m3:.3e} m³ for a span of {span:.3e} m): the points are coplanar"
             )));

@@ -17,7 +17,17 @@
 //! consecutive samples of one particle the position and depth are
 //! interpolated linearly and the rotation by slerp, with sub-samples close
 //! enough that no hull point moves more than `substep_fraction` × the grid
-//! spacing between two stamps; pairs whose depths are both 0 are skipped.
+//! spacing between two stamps (translation + rotation angle × hull radius),
+//! and that a small cap (a sharp corner pressed a little, narrower than the
+//! grid spacing) still overlaps itself from stamp to stamp
+//! (`substep_cap_fraction`); pairs whose depths are both 0 are skipped.
+//!
+//! Accuracy knobs (each measured in `tests/topography_stamping.rs` and
+//! `benches/topography.rs`): `resolution_m` (A_pro/A_tot changed by 0.4 %
+//! from 20 to 10 µm on a synthetic many-particle set) and the sub-sampling
+//! (A_pro/A_tot converges about linearly in the sub-step: −4 %, −2.2 %,
+//! −0.9 % at cap fractions 1/4, 1/8, 1/16 against uniform steps of h/20, on
+//! sharp random rocks pressed 2–15 µm).
 //!
 //! Entry points: [`stamp_tracks`] (hull from body-frame vertices, e.g.
 //! `Particle::vertices_body_m`), or [`DepthMap::new`] + [`DepthMap::stamp`]
@@ -36,8 +46,8 @@ pub use stamp::StampStats;
 use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
 use stamp::{GridGeom, Pose, Scratch};
+use std::path::PathBuf;
 
 /// One particle at one output time (the dynamics stage's export).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -328,7 +338,11 @@ impl DepthMap {
     ///
     /// Errors: [`TopographyError::InvalidSample`] (non-finite value, negative
     /// depth, a matrix that is not a rotation), [`TopographyError::TimeOrder`].
-    pub fn stamp(&mut self, hull: &ParticleHull, samples: &[TrackSample]) -> Result<(), TopographyError> {
+    pub fn stamp(
+        &mut self,
+        hull: &ParticleHull,
+        samples: &[TrackSample],
+    ) -> Result<(), TopographyError> {
         // Validate and group by particle (keeping time order).
         let mut by_particle: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
         for (i, s) in samples.iter().enumerate() {
@@ -363,7 +377,9 @@ impl DepthMap {
         let pose = |i: usize| {
             let s = &samples[i];
             Pose {
-                q: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&s.rot_body_to_world)),
+                q: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(
+                    &s.rot_body_to_world,
+                )),
                 centre_m: s.centre_world_m,
                 dz2_m: s.dz2_m,
             }
@@ -393,7 +409,9 @@ impl DepthMap {
         // One private grid per worker (at most 8: memory), work items dealt
         // round-robin so that each worker gets a mix of particles; merged by
         // pointwise max (order-independent, exact).
-        let n_workers = rayon::current_num_threads().clamp(1, 8).min(items.len().max(1));
+        let n_workers = rayon::current_num_threads()
+            .clamp(1, 8)
+            .min(items.len().max(1));
         let base = std::mem::take(&mut self.depth_m);
         let results: Vec<(Vec<f32>, StampStats)> = (0..n_workers)
             .into_par_iter()

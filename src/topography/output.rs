@@ -49,7 +49,9 @@ impl DepthMap {
     pub fn histogram(&self, n_bins: usize) -> DepthHistogram {
         let n_bins = n_bins.max(1);
         let max = self.max_depth_m();
-        let bin_edges_m: Vec<f64> = (0..=n_bins).map(|i| max * i as f64 / n_bins as f64).collect();
+        let bin_edges_m: Vec<f64> = (0..=n_bins)
+            .map(|i| max * i as f64 / n_bins as f64)
+            .collect();
         let mut counts = vec![0u64; n_bins];
         if max > 0.0 {
             for &d in &self.depth_m {
@@ -91,9 +93,11 @@ impl DepthMap {
 
     /// Writes [`DepthMap::summary`] as pretty JSON (atomically).
     pub fn write_summary_json(&self, path: &Path) -> Result<(), TopographyError> {
-        crate::util::atomic_write_json(path, &self.summary()).map_err(|source| TopographyError::Io {
-            path: path.to_path_buf(),
-            source,
+        crate::util::atomic_write_json(path, &self.summary()).map_err(|source| {
+            TopographyError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
         })
     }
 

@@ -4,13 +4,14 @@
 //! Kernel of one stamp (see [`super::hull`] for the geometry):
 //! 1. climb the edge graph to the top vertex (warm-started from the previous
 //!    stamp's top, so it is a few steps);
-//! 2. walk the cap: the vertices above `z_top − Δz2`, the crossings of the
-//!    cap's edges with that level (→ the cap's bounding box on the grid), and
-//!    the facets incident to cap vertices (→ the only planes that matter);
-//! 3. per grid row: the x-interval where every upward plane lies above the
-//!    surface and every vertical facet is satisfied, then per point the
-//!    imprint `e = min_up(plane) ` (checked against the downward planes, if
-//!    any) and an atomic `max` into the grid.
+//! 2. walk the cap: the vertices above `z_top − Δz2` and the crossings of
+//!    their edges with that level (→ the cap's outline, for a quick reject
+//!    and for the sub-sampling), plus a band Δz2 further down (→ the reach
+//!    used by the sub-sampling);
+//! 3. rasterise every upward triangle incident to a cap vertex: its
+//!    projection clipped to `e > 0` (a triangle or quad) row by row, with
+//!    its plane `e(X, Y)` = imprint depth, O(1) per grid point, keeping the
+//!    max per point.
 //!
 //! Each worker thread stamps into its own copy of the grid (plain stores, no
 //! atomics); the copies are merged by a pointwise max. Max is associative,
@@ -106,7 +107,12 @@ impl Scratch {
     fn next_gen(&mut self) -> u32 {
         self.gen = self.gen.wrapping_add(1);
         if self.gen == 0 {
-            for m in [&mut self.vmark, &mut self.mmark, &mut self.tmark, &mut self.pmark] {
+            for m in [
+                &mut self.vmark,
+                &mut self.mmark,
+                &mut self.tmark,
+                &mut self.pmark,
+            ] {
                 m.iter_mut().for_each(|x| *x = 0);
             }
             self.gen = 1;
@@ -505,6 +511,7 @@ pub(crate) fn stamp_segment(
             if rate > 0.0 {
                 dt = dt.min(cap_fraction * (hi - lo) / rate);
             }
+
             // Heights relative to the top change by ≤ θ·reach per unit t, the
             // depth by |Δz2|: keep both below cap_fraction · Δz2 per step.
             let dz_rate = theta * sc.reach_m + (b.dz2_m - a.dz2_m).abs();

@@ -474,8 +474,11 @@ if RANK == 0:
     csv = open(STEPS_CSV, "w")
     csv.write("step,d_mm,F_N,area_mm2,newton_its,cutbacks\n")
     csv.flush()
+# planned increment DEPTH_MAX/N_STEPS; the first step is 1/8 of it and each step that converges
+# without a cut doubles the next one up to the plan (as the FreeFEM deck: steps at 1/8, 3/8, 7/8,
+# 15/8, … of it), so that the small-force end of the curve is resolved
 dd_plan = DEPTH_MAX / N_STEPS
-dd = dd_plan
+dd = dd_plan / 8
 d_conv, d_last = 0.0, 0.0                             # converged depth, its last increment
 u_conv = np.zeros_like(u.x.array)
 u_old = np.zeros_like(u.x.array)
