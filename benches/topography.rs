@@ -43,7 +43,7 @@ fn main() {
         ("20 µm grid", 20e-6, 1.0, 0.125),
         ("fine steps (h/4, cap 1/16)", 10e-6, 0.25, 0.0625),
     ];
-    for &(name, res, f, cf) in settings {
+    for (i, &(name, res, f, cf)) in settings.iter().enumerate() {
         let cfg = TopographyConfig {
             resolution_m: res,
             substep_fraction: f,
@@ -64,5 +64,18 @@ fn main() {
             map.processed_fraction(),
             map.max_depth_m() * 1e6
         );
+        if i == 0 {
+            // The default map's files, for a look (not part of the timing).
+            let dir = std::path::Path::new("target/topography-bench");
+            map.write_png(&dir.join("depth.png"), "synthetic test-1-like load")
+                .and_then(|_| map.write_npy(&dir.join("depth.npy")))
+                .and_then(|_| map.write_vti(&dir.join("depth.vti")))
+                .and_then(|_| map.write_summary_json(&dir.join("topography.json")))
+                .expect("writing the bench outputs");
+            println!(
+                "  (wrote {}/depth.{{png,npy,vti}}, topography.json)",
+                dir.display()
+            );
+        }
     }
 }

@@ -96,7 +96,11 @@ pub fn check_gmsh() -> ToolStatus {
     let version = location
         .as_deref()
         .and_then(|e| output_of(e, &["--version"]))
-        .and_then(|s| s.lines().find(|l| !l.trim().is_empty()).map(|l| l.trim().to_string()));
+        .and_then(|s| {
+            s.lines()
+                .find(|l| !l.trim().is_empty())
+                .map(|l| l.trim().to_string())
+        });
     ToolStatus {
         name: "gmsh",
         purpose: "meshing the indentation blocks",
@@ -110,12 +114,15 @@ pub fn check_gmsh() -> ToolStatus {
 pub fn check_freefem() -> ToolStatus {
     let location = find_in_path("FreeFem++");
     // The banner of `FreeFem++ -nw` (no script) names the version.
-    let version = location.as_deref().and_then(|e| output_of(e, &["-nw"])).and_then(|s| {
-        s.lines()
-            .find(|l| l.contains("version"))
-            .and_then(|l| l.split("version").nth(1))
-            .map(|v| v.split_whitespace().next().unwrap_or("").to_string())
-    });
+    let version = location
+        .as_deref()
+        .and_then(|e| output_of(e, &["-nw"]))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.contains("version"))
+                .and_then(|l| l.split("version").nth(1))
+                .map(|v| v.split_whitespace().next().unwrap_or("").to_string())
+        });
     ToolStatus {
         name: "FreeFem++",
         purpose: "FreeFEM indentation backend",
@@ -214,7 +221,9 @@ pub fn require(name: &str) -> Result<PathBuf, ToolError> {
         "gmsh" => check_gmsh(),
         "freefem++" | "freefem" => check_freefem(),
         "msh3" => check_freefem_msh3(),
-        "dolfinx" => check_python_module("dolfinx", "FEniCSx indentation backend", "python3-dolfinx"),
+        "dolfinx" => {
+            check_python_module("dolfinx", "FEniCSx indentation backend", "python3-dolfinx")
+        }
         "meshio" => check_python_module("meshio", "gmsh → XDMF mesh conversion", "python3-meshio"),
         "h5py" => check_python_module("h5py", "XDMF/HDF5 output of meshio", "python3-h5py"),
         "openblas" => check_openblas(),
@@ -258,7 +267,11 @@ mod tests {
             version: None,
             apt_package: pkg,
         };
-        let st = [mk("gmsh", true, "gmsh"), mk("msh3", false, "libfreefem++"), mk("h5py", false, "python3-h5py")];
+        let st = [
+            mk("gmsh", true, "gmsh"),
+            mk("msh3", false, "libfreefem++"),
+            mk("h5py", false, "python3-h5py"),
+        ];
         assert_eq!(
             install_command_for_missing(&st).unwrap(),
             "apt-get update && apt-get install -y --no-install-recommends libfreefem++ python3-h5py"

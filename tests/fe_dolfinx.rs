@@ -231,7 +231,8 @@ fn a_missing_gmsh_names_the_install_command() {
 }
 
 /// A step that cannot converge (one Newton iteration, no halvings) is a
-/// result with status `failed`, not an error, and names the depth.
+/// result with status `failed`, not an error, names the depth and keeps
+/// the steps converged before it.
 #[test]
 #[ignore] // runs the solver (~10 s): cargo test --release --test fe_dolfinx -- --ignored --test-threads=1
 fn a_step_that_cannot_converge_is_reported_as_failed() {
@@ -244,7 +245,16 @@ fn a_step_that_cannot_converge_is_reported_as_failed() {
         JobStatus::Failed { reason } => assert!(reason.contains("d = "), "{reason}"),
         s => panic!("expected a failed job, got {s:?}"),
     }
-    assert!(out.steps.is_empty());
+    // the steps before the failure are kept; each took at most the allowed iteration
+    let d_end = out.steps.last().map_or(0.0, |s| s.depth_m);
+    assert!(
+        d_end < j.control.depth_max_m,
+        "failed job reached the depth limit"
+    );
+    assert!(out
+        .steps
+        .iter()
+        .all(|s| s.newton_its <= 1 && s.cutbacks == 0));
     assert!(out.dofs > 0 && out.solver_wall_s > 0.0);
 }
 

@@ -31,7 +31,9 @@ fn sphere_lower_surface_is_the_spherical_cap() {
         let n = 41;
         let hf = lower_surface_height_field(&p, &r, 1.2 * radius, n);
         assert_eq!((hf.nx, hf.ny, hf.height_m.len()), (n, n, n * n));
-        assert!((hf.x0_m + 1.2 * radius).abs() < 1e-18 && (hf.dx_m - 2.4 * radius / 40.0).abs() < 1e-18);
+        assert!(
+            (hf.x0_m + 1.2 * radius).abs() < 1e-18 && (hf.dx_m - 2.4 * radius / 40.0).abs() < 1e-18
+        );
         let mut inside = 0;
         for iy in 0..n {
             for ix in 0..n {
@@ -96,6 +98,9 @@ fn cube_face_down_is_a_flat_plateau() {
     let zero_line = slopes.iter().filter(|(h, _, _)| h.abs() < 1e-12).count();
     assert!(zero_line >= 8, "the lowest edge is a zero line");
     for (h, x, y) in &slopes {
-        assert!((h - x.abs()).abs() < 1e-12 || (h - y.abs()).abs() < 1e-12, "{h} at ({x},{y})");
+        assert!(
+            (h - x.abs()).abs() < 1e-12 || (h - y.abs()).abs() < 1e-12,
+            "{h} at ({x},{y})"
+        );
     }
 }

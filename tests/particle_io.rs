@@ -76,11 +76,22 @@ fn obj_and_both_stl_flavours_give_the_same_centred_cube() {
     let dir = tempfile::tempdir().unwrap();
     let a = 2e-3;
     let (v, t) = box_mesh([a, a, a]);
-    let shifted: Vec<Point3<f64>> = v.iter().map(|p| p + Vector3::new(1e-3, -2e-3, 5e-4)).collect();
+    let shifted: Vec<Point3<f64>> = v
+        .iter()
+        .map(|p| p + Vector3::new(1e-3, -2e-3, 5e-4))
+        .collect();
     let files = [
         write(dir.path(), "c.obj", cube_obj(a).as_bytes()),
-        write(dir.path(), "c.stl", stl_ascii_string("c", &shifted, &t).as_bytes()),
-        write(dir.path(), "b.stl", &stl_binary_bytes("solid but binary", &shifted, &t)),
+        write(
+            dir.path(),
+            "c.stl",
+            stl_ascii_string("c", &shifted, &t).as_bytes(),
+        ),
+        write(
+            dir.path(),
+            "b.stl",
+            &stl_binary_bytes("solid but binary", &shifted, &t),
+        ),
     ];
     for f in &files {
         let (p, warnings) = Particle::load(f).unwrap();
@@ -91,7 +102,9 @@ fn obj_and_both_stl_flavours_give_the_same_centred_cube() {
         assert!(p.centroid_m().coords.norm() < 1e-9 * a);
         let (lo, hi) = p.support_extent_m(&Vector3::x());
         assert!((lo + a / 2.0).abs() < 1e-9 && (hi - a / 2.0).abs() < 1e-9);
-        assert!((p.height_m(&Vector3::new(1.0, 1.0, 1.0).normalize()) - a * 3f64.sqrt()).abs() < 1e-9);
+        assert!(
+            (p.height_m(&Vector3::new(1.0, 1.0, 1.0).normalize()) - a * 3f64.sqrt()).abs() < 1e-9
+        );
     }
 }
 
@@ -99,7 +112,10 @@ fn load_err(name: &str, bytes: &[u8]) -> ParticleError {
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), name, bytes);
     let e = Particle::load(&p).unwrap_err();
-    assert!(e.to_string().contains(name), "error must name the file: {e}");
+    assert!(
+        e.to_string().contains(name),
+        "error must name the file: {e}"
+    );
     e
 }
 
@@ -110,20 +126,48 @@ fn each_fault_gives_one_clear_error_naming_the_file() {
     // Unreadable and unknown.
     let e = Particle::load(Path::new("/nonexistent/x.stl")).unwrap_err();
     assert!(matches!(e, ParticleError::Io { .. }) && e.to_string().contains("/nonexistent/x.stl"));
-    assert!(matches!(load_err("x.ply", b"ply"), ParticleError::UnknownFormat { .. }));
+    assert!(matches!(
+        load_err("x.ply", b"ply"),
+        ParticleError::UnknownFormat { .. }
+    ));
     // Empty.
-    assert!(matches!(load_err("empty.stl", b""), ParticleError::Empty { .. }));
-    assert!(matches!(load_err("empty.obj", b"# nothing\n"), ParticleError::Empty { .. }));
-    assert!(matches!(load_err("nofacets.stl", b"solid x\nendsolid x\n"), ParticleError::Empty { .. }));
+    assert!(matches!(
+        load_err("empty.stl", b""),
+        ParticleError::Empty { .. }
+    ));
+    assert!(matches!(
+        load_err("empty.obj", b"# nothing\n"),
+        ParticleError::Empty { .. }
+    ));
+    assert!(matches!(
+        load_err("nofacets.stl", b"solid x\nendsolid x\n"),
+        ParticleError::Empty { .. }
+    ));
     // Not closed: one triangle removed.
     let open = stl_ascii_string("o", &v, &t[1..]);
     let e = load_err("open.stl", open.as_bytes());
-    assert!(matches!(e, ParticleError::NotManifold { uses: 1, n_bad_edges: 3, .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            ParticleError::NotManifold {
+                uses: 1,
+                n_bad_edges: 3,
+                ..
+            }
+        ),
+        "{e}"
+    );
     // Non-manifold: a triangle duplicated.
     let mut t3 = t.clone();
     t3.push(t[0]);
     let e = load_err("dup.stl", stl_ascii_string("d", &v, &t3).as_bytes());
-    assert!(matches!(e, ParticleError::NotManifold { .. } | ParticleError::NotOriented { .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            ParticleError::NotManifold { .. } | ParticleError::NotOriented { .. }
+        ),
+        "{e}"
+    );
     // Inconsistent winding: one triangle flipped.
     let mut t4 = t.clone();
     t4[0].swap(1, 2);
@@ -135,15 +179,23 @@ fn each_fault_gives_one_clear_error_naming_the_file() {
     let mut t5 = t.clone();
     t5.push([0, 8, 0]);
     let e = Particle::from_indexed("deg", Path::new("deg.stl"), v5, t5).unwrap_err();
-    assert!(matches!(e, ParticleError::Degenerate { triangle: 12, .. }), "{e}");
+    assert!(
+        matches!(e, ParticleError::Degenerate { triangle: 12, .. }),
+        "{e}"
+    );
     // Zero volume: a closed double-sided sheet.
     let sheet_v = vec![
         Point3::new(0.0, 0.0, 0.0),
         Point3::new(a, 0.0, 0.0),
         Point3::new(0.0, a, 0.0),
     ];
-    let e = Particle::from_indexed("sheet", Path::new("sheet.stl"), sheet_v, vec![[0, 1, 2], [0, 2, 1]])
-        .unwrap_err();
+    let e = Particle::from_indexed(
+        "sheet",
+        Path::new("sheet.stl"),
+        sheet_v,
+        vec![[0, 1, 2], [0, 2, 1]],
+    )
+    .unwrap_err();
     assert!(matches!(e, ParticleError::ZeroVolume { .. }), "{e}");
     assert!(e.to_string().contains("sheet.stl"));
     // NaN / inf coordinates.
@@ -153,12 +205,21 @@ fn each_fault_gives_one_clear_error_naming_the_file() {
     } else {
         stl_ascii_string("n", &v, &t).replacen("vertex -0.0005", "vertex NaN", 1)
     };
-    assert!(matches!(load_err("nan.stl", nan.as_bytes()), ParticleError::NonFinite { .. }));
+    assert!(matches!(
+        load_err("nan.stl", nan.as_bytes()),
+        ParticleError::NonFinite { .. }
+    ));
     let inf = cube_obj(a).replacen("v -0.0005", "v inf", 1);
-    assert!(matches!(load_err("inf.obj", inf.as_bytes()), ParticleError::NonFinite { .. }));
+    assert!(matches!(
+        load_err("inf.obj", inf.as_bytes()),
+        ParticleError::NonFinite { .. }
+    ));
     // Parse errors name the line.
     let e = load_err("bad.obj", b"v 0 0 0\nv 1 0 0\nf 1 2 7\n");
-    assert!(matches!(e, ParticleError::Parse { .. }) && e.to_string().contains("line 3"), "{e}");
+    assert!(
+        matches!(e, ParticleError::Parse { .. }) && e.to_string().contains("line 3"),
+        "{e}"
+    );
     let e = load_err("trunc.stl", &stl_binary_bytes("x", &v, &t)[..300]);
     assert!(e.to_string().contains("truncated"), "{e}");
 }
@@ -172,10 +233,16 @@ fn inward_winding_is_flipped_and_units_are_hinted() {
     let (p, w) = Particle::from_indexed("big", Path::new("big.stl"), v, t).unwrap();
     assert!(p.volume_m3() > 0.0, "outward after the flip");
     assert!(w.iter().any(|s| s.contains("inward")), "{w:?}");
-    assert!(w.iter().any(|s| s.contains("mm") && s.contains("big.stl")), "{w:?}");
+    assert!(
+        w.iter().any(|s| s.contains("mm") && s.contains("big.stl")),
+        "{w:?}"
+    );
     let (v, t) = box_mesh([2e-6, 2e-6, 2e-6]);
     let (_, w) = Particle::from_indexed("tiny", Path::new("tiny.stl"), v, t).unwrap();
-    assert!(w.iter().any(|s| s.contains("outside the plausible")), "{w:?}");
+    assert!(
+        w.iter().any(|s| s.contains("outside the plausible")),
+        "{w:?}"
+    );
     // Scaled loading: a mm file with --scale 1e-3 gives no warning.
     let dir = tempfile::tempdir().unwrap();
     let (v, t) = box_mesh([2.0, 3.0, 4.0]);

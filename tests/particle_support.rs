@@ -74,20 +74,29 @@ fn cube_critical_points_match_the_spec() {
     for opt in [SupportOptions::default(), sampling()] {
         let (s, st) = support_orientations_with(&p, 0, &opt);
         check_invariants(&p, &s);
-        assert_eq!((s.n_min, s.n_max, s.n_saddle, s.morse), (6, 8, 12, 2), "{st:?}");
+        assert_eq!(
+            (s.n_min, s.n_max, s.n_saddle, s.morse),
+            (6, 8, 12, 2),
+            "{st:?}"
+        );
         for (r, h) in of(&s, CriticalKind::Min) {
             assert!((h - a).abs() < 1e-15);
             assert!((r.amax() - 1.0).abs() < 1e-12, "face normal {r}");
         }
         for (r, h) in of(&s, CriticalKind::Max) {
             assert!((h - a * 3f64.sqrt()).abs() < 1e-15);
-            assert!(r.iter().all(|x| (x.abs() - 1.0 / 3f64.sqrt()).abs() < 1e-12));
+            assert!(r
+                .iter()
+                .all(|x| (x.abs() - 1.0 / 3f64.sqrt()).abs() < 1e-12));
         }
         for (r, h) in of(&s, CriticalKind::Saddle) {
             assert!((h - a * 2f64.sqrt()).abs() < 1e-15);
             let mut c: Vec<f64> = r.iter().map(|x| x.abs()).collect();
             c.sort_by(f64::total_cmp);
-            assert!(c[0] < 1e-12 && (c[2] - 0.5f64.sqrt()).abs() < 1e-12, "edge dir {r}");
+            assert!(
+                c[0] < 1e-12 && (c[2] - 0.5f64.sqrt()).abs() < 1e-12,
+                "edge dir {r}"
+            );
         }
         assert!((s.h_min_m - a).abs() < 1e-15 && (s.h_max_m - a * 3f64.sqrt()).abs() < 1e-15);
     }
@@ -110,10 +119,16 @@ fn box_critical_points_and_widths() {
             assert!((m - e).abs() < 1e-15);
         }
         let d = (a * a + b * b + c * c).sqrt();
-        assert!(of(&s, CriticalKind::Max).iter().all(|x| (x.1 - d).abs() < 1e-15));
+        assert!(of(&s, CriticalKind::Max)
+            .iter()
+            .all(|x| (x.1 - d).abs() < 1e-15));
         let mut sad: Vec<f64> = of(&s, CriticalKind::Saddle).iter().map(|x| x.1).collect();
         sad.sort_by(f64::total_cmp);
-        let e = [(a * a + b * b).sqrt(), (a * a + c * c).sqrt(), (b * b + c * c).sqrt()];
+        let e = [
+            (a * a + b * b).sqrt(),
+            (a * a + c * c).sqrt(),
+            (b * b + c * c).sqrt(),
+        ];
         for (k, h) in sad.iter().enumerate() {
             assert!((h - e[k / 4]).abs() < 1e-15, "{sad:?}");
         }
@@ -131,12 +146,19 @@ fn fine_ellipsoid_has_two_of_each_with_the_axis_widths() {
     let (s, st) = support_orientations_with(&p, 0, &SupportOptions::default());
     check_invariants(&p, &s);
     assert!(!st.exhaustive);
-    assert_eq!((s.n_max, s.n_saddle, s.n_min, s.morse), (2, 2, 2, 2), "{st:?}");
+    assert_eq!(
+        (s.n_max, s.n_saddle, s.n_min, s.morse),
+        (2, 2, 2, 2),
+        "{st:?}"
+    );
     let tol = 2e-3; // relative: chord error of a level-6 icosphere
     let check = |k, axis: Vector3<f64>, w: f64| {
         for (r, h) in of(&s, k) {
             assert!((h / w - 1.0).abs() < tol, "{k:?}: {h} vs {w}");
-            assert!(angle_between(&r, &axis).min(angle_between(&r, &-axis)) < 0.05, "{k:?} {r}");
+            assert!(
+                angle_between(&r, &axis).min(angle_between(&r, &-axis)) < 0.05,
+                "{k:?} {r}"
+            );
         }
     };
     check(CriticalKind::Max, Vector3::x(), 2.0 * sa);
@@ -157,7 +179,11 @@ fn example_particle_extremes_and_search_consistency() {
     assert!((s.h_max_m / 4.90e-3 - 1.0).abs() < 0.01, "{}", s.h_max_m);
     assert_eq!(s.morse, 2);
     // Rock-like: of the order of the paper's 44 support orientations.
-    assert!((36..=60).contains(&s.orientations.len()), "{}", s.orientations.len());
+    assert!(
+        (36..=60).contains(&s.orientations.len()),
+        "{}",
+        s.orientations.len()
+    );
     // Dense brute-force check: no sampled direction is below h_min or above h_max.
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     for _ in 0..20_000 {
@@ -172,9 +198,8 @@ fn example_particle_extremes_and_search_consistency() {
     let exact = exhaustive_critical_points(&hull);
     for o in &s2.orientations {
         assert!(
-            exact
-                .iter()
-                .any(|(q, k)| *k == o.kind && angle_between(q, &o.r_body).min(angle_between(q, &-o.r_body)) < 1e-9),
+            exact.iter().any(|(q, k)| *k == o.kind
+                && angle_between(q, &o.r_body).min(angle_between(q, &-o.r_body)) < 1e-9),
             "{o:?} not an exact critical point ({st2:?})"
         );
     }
@@ -196,9 +221,19 @@ fn extra_pairs_are_well_spread() {
     let crit: Vec<Vector3<f64>> = base.orientations.iter().map(|o| o.r_body).collect();
     let n = s.orientations.len() as f64;
     let typical = (4.0 * std::f64::consts::PI / n).sqrt();
-    for o in s.orientations.iter().filter(|o| o.kind == CriticalKind::Extra) {
-        let d = crit.iter().map(|q| angle_between(q, &o.r_body)).fold(f64::INFINITY, f64::min);
-        assert!(d > 0.5 * typical, "extra at {d} rad from the set (typical {typical})");
+    for o in s
+        .orientations
+        .iter()
+        .filter(|o| o.kind == CriticalKind::Extra)
+    {
+        let d = crit
+            .iter()
+            .map(|q| angle_between(q, &o.r_body))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            d > 0.5 * typical,
+            "extra at {d} rad from the set (typical {typical})"
+        );
     }
 }
 

@@ -141,7 +141,7 @@ fn png_is_written_with_the_expected_size() {
     assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n");
     let w = u32::from_be_bytes(b[16..20].try_into().unwrap());
     let h = u32::from_be_bytes(b[20..24].try_into().unwrap());
-    assert_eq!(w, 1260);
+    assert_eq!(w, 1300);
     assert!(h > 600 && h < 1000, "height {h}");
     // A flat map draws too (colour bar 0–1 µm).
     DepthMap::new(&TopographyConfig {

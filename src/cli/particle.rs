@@ -132,7 +132,10 @@ pub fn run(a: ParticleArgs) -> anyhow::Result<()> {
         stats.merged
     );
     if set.morse != 2 {
-        eprintln!("warning: Morse count {} ≠ 2: critical points missed or degenerate", set.morse);
+        eprintln!(
+            "warning: Morse count {} ≠ 2: critical points missed or degenerate",
+            set.morse
+        );
     }
     eprintln!("wrote {} and {}", json_path.display(), png.display());
     Ok(())

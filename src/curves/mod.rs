@@ -142,10 +142,14 @@ impl CurveLibrary {
         }
         let f = &self.force_grid_n;
         if f.len() < 2 || f[0] != 0.0 {
-            return Err(bad("force_grid_n must start at 0 N and have ≥ 2 points".into()));
+            return Err(bad(
+                "force_grid_n must start at 0 N and have ≥ 2 points".into()
+            ));
         }
         if f.windows(2).any(|w| !(w[1] > w[0])) || f.iter().any(|x| !x.is_finite()) {
-            return Err(bad("force_grid_n must be finite and strictly increasing".into()));
+            return Err(bad(
+                "force_grid_n must be finite and strictly increasing".into()
+            ));
         }
         if self.orientations.len() < 4 {
             return Err(bad(format!(
@@ -167,7 +171,9 @@ impl CurveLibrary {
                     )));
                 }
                 if v.iter().any(|x| !x.is_finite()) {
-                    return Err(bad(format!("orientation {i}: {name} has a non-finite value")));
+                    return Err(bad(format!(
+                        "orientation {i}: {name} has a non-finite value"
+                    )));
                 }
             }
             if o.h_m.windows(2).any(|w| !(w[1] < w[0])) {
@@ -176,7 +182,10 @@ impl CurveLibrary {
                 )));
             }
             if !(o.h_p_m > 0.0) {
-                return Err(bad(format!("orientation {i}: h_p_m = {} must be > 0", o.h_p_m)));
+                return Err(bad(format!(
+                    "orientation {i}: h_p_m = {} must be > 0",
+                    o.h_p_m
+                )));
             }
         }
         Ok(())

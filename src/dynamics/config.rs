@@ -126,7 +126,7 @@ impl Default for SimConfig {
             f_g_n: 300.0,
             travel_m: 0.5,
             seed: 1,
-            rtol: 1e-6,
+            rtol: 1e-5,
             h0_initial_m: 3.9e-3,
             h0dot_initial_m_per_s: 0.0,
             gravity_m_per_s2: 9.81,

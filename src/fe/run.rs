@@ -78,7 +78,8 @@ pub struct RunnerOptions {
     /// a header naming a depth column (`d_mm`, `depth_m`, ...) and a force
     /// column (`F_N`, `force_n`).
     pub progress_file: String,
-    /// Draw progress bars on stderr (hidden anyway when stderr is not a terminal).
+    /// Draw progress bars on stderr (hidden anyway when stderr is not a
+    /// terminal); job ends are printed either way.
     pub show_progress: bool,
     /// How often running jobs are polled.
     pub poll: Duration,
@@ -414,11 +415,10 @@ where
     } else {
         ProgressDrawTarget::hidden()
     });
+    // Job ends are always reported: above the bars, or as plain lines.
     let say = |msg: String| {
         if mp.is_hidden() {
-            if opts.show_progress {
-                eprintln!("{msg}");
-            }
+            eprintln!("{msg}");
         } else {
             let _ = mp.println(msg);
         }
@@ -484,7 +484,12 @@ where
                     match &report.outcome {
                         JobOutcome::Succeeded => {
                             c.0 += 1;
-                            say(format!("{:>10} done in {wall_s:.1} s", job.id));
+                            say(format!(
+                                "{:>10} done in {wall_s:.1} s ({}/{} of this batch)",
+                                job.id,
+                                c.0 + c.1,
+                                jobs.len()
+                            ));
                         }
                         JobOutcome::Failed { reason, log_tail } => {
                             c.1 += 1;

@@ -31,7 +31,10 @@ pub fn lower_surface_height_field(
     let rot = rotation_star(alpha, beta);
     let rotated: Vec<Point3<f64>> = p.vertices_body_m.iter().map(|v| rot * v).collect();
     let z_min = rotated.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
-    let z_max = rotated.iter().map(|v| v.z).fold(f64::NEG_INFINITY, f64::max);
+    let z_max = rotated
+        .iter()
+        .map(|v| v.z)
+        .fold(f64::NEG_INFINITY, f64::max);
     let size = (z_max - z_min).max(f64::MIN_POSITIVE);
     let tol = 1e-9 * size;
     let (mut cx, mut cy, mut k) = (0.0, 0.0, 0usize);

@@ -104,18 +104,15 @@ fn read_stl(path: &Path, bytes: &[u8]) -> Result<Soup, ParticleError> {
 }
 
 fn read_stl_binary(bytes: &[u8], n: usize) -> Soup {
-    let f32_at = |o: usize| f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+    let f32_at =
+        |o: usize| f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
     let mut soup = Vec::with_capacity(n);
     for t in 0..n {
         let base = 84 + 50 * t + 12; // skip the stored normal
         let mut tri = [Point3::origin(); 3];
         for (k, p) in tri.iter_mut().enumerate() {
             let o = base + 12 * k;
-            *p = Point3::new(
-                f32_at(o) as f64,
-                f32_at(o + 4) as f64,
-                f32_at(o + 8) as f64,
-            );
+            *p = Point3::new(f32_at(o) as f64, f32_at(o + 4) as f64, f32_at(o + 8) as f64);
         }
         soup.push(tri);
     }
@@ -252,7 +249,11 @@ fn read_obj(path: &Path, bytes: &[u8]) -> Result<Soup, ParticleError> {
                 if poly.len() < 3 {
                     return Err(bad(
                         path,
-                        format!("line {}: face with {} vertices (need ≥ 3)", ln + 1, poly.len()),
+                        format!(
+                            "line {}: face with {} vertices (need ≥ 3)",
+                            ln + 1,
+                            poly.len()
+                        ),
                     ));
                 }
                 for k in 1..poly.len() - 1 {

@@ -26,9 +26,12 @@ pub(crate) struct Cleaned {
     pub warnings: Vec<String>,
 }
 
+/// Vertices (m) and triangles of an indexed mesh.
+pub(crate) type IndexedMesh = (Vec<Point3<f64>>, Vec<[u32; 3]>);
+
 /// Welds a triangle soup (corners closer than [`WELD_REL`]·diag merge)
 /// into an indexed mesh.
-pub(crate) fn weld(path: &Path, soup: &Soup) -> Result<(Vec<Point3<f64>>, Vec<[u32; 3]>), ParticleError> {
+pub(crate) fn weld(path: &Path, soup: &Soup) -> Result<IndexedMesh, ParticleError> {
     for (t, tri) in soup.iter().enumerate() {
         for p in tri {
             if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
@@ -132,7 +135,11 @@ pub(crate) fn validate(
     for (t, tri) in triangles.iter().enumerate() {
         let [a, b, c] = tri.map(|i| vertices[i as usize]);
         let area = 0.5 * (b - a).cross(&(c - a)).norm();
-        if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] || !(area > DEGENERATE_AREA_REL * diag * diag)
+        if tri[0] == tri[1]
+            || tri[1] == tri[2]
+            || tri[0] == tri[2]
+            || area.is_nan()
+            || area <= DEGENERATE_AREA_REL * diag * diag
         {
             return Err(ParticleError::Degenerate {
                 path: p(),
@@ -156,12 +163,13 @@ pub(crate) fn validate(
             }
         }
     }
-    let mut bad: Vec<(&(u32, u32), &(usize, usize))> = edges
+    let mut bad: Vec<((u32, u32), (usize, usize))> = edges
         .iter()
         .filter(|(_, &(f, b))| f + b != 2 || f != 1)
+        .map(|(&e, &u)| (e, u))
         .collect();
     bad.sort();
-    if let Some(&(&(a, b), &(f, bw))) = bad.first() {
+    if let Some(&((a, b), (f, bw))) = bad.first() {
         let (va, vb) = (vertices[a as usize], vertices[b as usize]);
         if f + bw != 2 {
             return Err(ParticleError::NotManifold {
@@ -169,7 +177,7 @@ pub(crate) fn validate(
                 uses: f + bw,
                 a: [va.x, va.y, va.z],
                 b: [vb.x, vb.y, vb.z],
-                n_bad_edges: bad.iter().filter(|(_, &(f, b))| f + b != 2).count(),
+                n_bad_edges: bad.iter().filter(|(_, (f, b))| f + b != 2).count(),
             });
         }
         return Err(ParticleError::NotOriented {
@@ -190,7 +198,7 @@ pub(crate) fn validate(
         moment += (a + b + c) * v6;
     }
     let volume = vol / 6.0;
-    if !(volume.abs() > ZERO_VOLUME_REL * diag * diag * diag) {
+    if volume.is_nan() || volume.abs() <= ZERO_VOLUME_REL * diag * diag * diag {
         return Err(ParticleError::ZeroVolume {
             path: p(),
             volume_m3: volume,

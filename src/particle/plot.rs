@@ -39,7 +39,7 @@ pub fn height_map_png(
     let mut h = vec![0.0; NA * NB];
     let mut hints = [0usize; 2];
     for j in 0..NB {
-        let beta = (-90.0 + (j as f64 + 0.5)) .to_radians();
+        let beta = (-90.0 + (j as f64 + 0.5)).to_radians();
         for i in 0..NA {
             let alpha = (-180.0 + (i as f64 + 0.5)).to_radians();
             h[j * NA + i] = hull.height_m(&r_from_angles(alpha, beta), &mut hints) * 1e3;
@@ -90,7 +90,9 @@ pub fn height_map_png(
         .label("min")
         .legend(|(x, y)| Circle::new((x, y), 5, WHITE.filled()));
     chart
-        .draw_series(of(CriticalKind::Saddle).map(|o| Cross::new(deg(o), 5, MAGENTA.stroke_width(2))))
+        .draw_series(
+            of(CriticalKind::Saddle).map(|o| Cross::new(deg(o), 5, MAGENTA.stroke_width(2))),
+        )
         .map_err(|e| err(&e))?
         .label("saddle")
         .legend(|(x, y)| Cross::new((x, y), 5, MAGENTA.stroke_width(2)));

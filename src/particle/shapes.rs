@@ -91,11 +91,7 @@ pub fn ellipsoid_mesh(semi_axes_m: [f64; 3], level: u32) -> (Vec<Point3<f64>>, V
                 let key = (a.min(b), a.max(b));
                 m[k] = *mid.entry(key).or_insert_with(|| {
                     let (pa, pb) = (v[a as usize], v[b as usize]);
-                    v.push(normalise([
-                        pa[0] + pb[0],
-                        pa[1] + pb[1],
-                        pa[2] + pb[2],
-                    ]));
+                    v.push(normalise([pa[0] + pb[0], pa[1] + pb[1], pa[2] + pb[2]]));
                     (v.len() - 1) as u32
                 });
             }

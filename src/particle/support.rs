@@ -245,7 +245,9 @@ fn classify_ring(higher: impl Iterator<Item = bool> + Clone) -> Option<(Critical
     if v.iter().all(|&h| !h) {
         return Some((CriticalKind::Max, 1));
     }
-    let changes = (0..v.len()).filter(|&k| v[k] != v[(k + 1) % v.len()]).count();
+    let changes = (0..v.len())
+        .filter(|&k| v[k] != v[(k + 1) % v.len()])
+        .count();
     if changes >= 4 {
         Some((CriticalKind::Saddle, changes / 2 - 1))
     } else {
@@ -313,7 +315,14 @@ fn search(
     let mut reps: Vec<(Vector3<f64>, CriticalKind)> = Vec::new();
     for &(i, kind) in &detections {
         let refined = refine(hull, &grid.points[i], kind, spacing, hints[i]).or_else(|| {
-            refine(hull, &grid.points[i ^ 1], kind, spacing, [hints[i][1], hints[i][0]]).map(|r| -r)
+            refine(
+                hull,
+                &grid.points[i ^ 1],
+                kind,
+                spacing,
+                [hints[i][1], hints[i][0]],
+            )
+            .map(|r| -r)
         });
         match refined {
             Some(r) => {
@@ -349,10 +358,14 @@ fn search(
             .map(|p| reps.iter().map(|(q, _)| p.dot(q).abs()).fold(0.0, f64::max))
             .collect();
         for _ in 0..extra_pairs {
-            let (best, _) = closeness
-                .iter()
-                .enumerate()
-                .fold((0, f64::INFINITY), |acc, (i, &c)| if c < acc.1 { (i, c) } else { acc });
+            let (best, _) =
+                closeness
+                    .iter()
+                    .enumerate()
+                    .fold(
+                        (0, f64::INFINITY),
+                        |acc, (i, &c)| if c < acc.1 { (i, c) } else { acc },
+                    );
             let r = canonical_sign(grid.points[best]);
             for (c, p) in closeness.iter_mut().zip(&grid.points) {
                 *c = c.max(p.dot(&r).abs());
@@ -388,7 +401,9 @@ fn search(
         count(CriticalKind::Saddle),
         count(CriticalKind::Extra),
     );
-    let crit = orientations.iter().filter(|o| o.kind != CriticalKind::Extra);
+    let crit = orientations
+        .iter()
+        .filter(|o| o.kind != CriticalKind::Extra);
     let h_min_m = crit.clone().map(|o| o.h_p_m).fold(f64::INFINITY, f64::min);
     let h_max_m = crit.map(|o| o.h_p_m).fold(f64::NEG_INFINITY, f64::max);
     (
@@ -460,8 +475,14 @@ fn merge_clusters(
             .iter()
             .map(|&i| det[i].1.morse_sign() * det[i].2 as i64)
             .sum();
-        let n_max = members.iter().filter(|&&i| det[i].1 == CriticalKind::Max).count();
-        let n_min = members.iter().filter(|&&i| det[i].1 == CriticalKind::Min).count();
+        let n_max = members
+            .iter()
+            .filter(|&&i| det[i].1 == CriticalKind::Max)
+            .count();
+        let n_min = members
+            .iter()
+            .filter(|&&i| det[i].1 == CriticalKind::Min)
+            .count();
         let pick = match index {
             1 if n_max >= n_min && n_max > 0 => members
                 .iter()
@@ -619,7 +640,7 @@ fn enumerate_near(
     let mut best: Option<(f64, Vector3<f64>)> = None;
     let mut consider = |r: Vector3<f64>| {
         let n = r.norm();
-        if !(n > 0.0) {
+        if !n.is_finite() || n <= 0.0 {
             return;
         }
         let r = r / n;
@@ -670,10 +691,16 @@ fn enumerate_near(
                     consider(-n);
                 }
             }
-            let te: Vec<&[usize; 2]> =
-                hull.edges.iter().filter(|e| in_t(e[0]) && in_t(e[1])).collect();
-            let be: Vec<&[usize; 2]> =
-                hull.edges.iter().filter(|e| in_b(e[0]) && in_b(e[1])).collect();
+            let te: Vec<&[usize; 2]> = hull
+                .edges
+                .iter()
+                .filter(|e| in_t(e[0]) && in_t(e[1]))
+                .collect();
+            let be: Vec<&[usize; 2]> = hull
+                .edges
+                .iter()
+                .filter(|e| in_b(e[0]) && in_b(e[1]))
+                .collect();
             for e1 in &te {
                 let d1 = pts[e1[1]] - pts[e1[0]];
                 for e2 in &be {
@@ -811,7 +838,7 @@ pub fn exhaustive_critical_points(hull: &ConvexSupport) -> Vec<(Vector3<f64>, Cr
     let mut out: Vec<(Vector3<f64>, CriticalKind)> = Vec::new();
     let mut consider = |r: Vector3<f64>, want: CriticalKind| {
         let n = r.norm();
-        if !(n > 0.0) {
+        if !n.is_finite() || n <= 0.0 {
             return;
         }
         let r = canonical_sign(r / n);

@@ -206,7 +206,7 @@ impl DepthMap {
         // Plot area about 1000 px wide, keeping the aspect ratio.
         let map_w = 1000u32;
         let map_h = ((map_w as f64 * ly_mm / lx_mm).round() as u32).clamp(100, 1400);
-        let (w, h) = (map_w + 260, map_h + 130);
+        let (w, h) = (map_w + 300, map_h + 130);
         let max_um = self.max_depth_m() * 1e6;
         let bar_max_um = if max_um > 0.0 { max_um } else { 1.0 };
         {
@@ -278,9 +278,9 @@ impl DepthMap {
                 .caption("depth / µm", ("sans-serif", 18))
                 .margin_top(40)
                 .margin_bottom(55)
-                .margin_left(10)
-                .margin_right(60)
-                .y_label_area_size(60)
+                .margin_left(5)
+                .margin_right(40)
+                .y_label_area_size(55)
                 .build_cartesian_2d(0.0..1.0, 0.0..bar_max_um)
                 .map_err(|e| perr(&e))?;
             bar.configure_mesh()
