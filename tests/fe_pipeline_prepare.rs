@@ -52,7 +52,7 @@ fn example_jobs_cover_every_orientation_and_body_with_stable_hashes() {
     assert_eq!(ids(&loaded), ids(m));
     assert_eq!(loaded.content_hash(), m.content_hash());
     assert_eq!(m.jobs.len(), 2 * m.orientations.len());
-    assert!(m.orientations.len() >= 6 && m.orientations.len() % 2 == 0);
+    assert!(m.orientations.len() >= 6 && m.orientations.len().is_multiple_of(2));
     assert_eq!(m.morse, 2);
     for (i, o) in m.orientations.iter().enumerate() {
         let b = &m.orientations[o.antipode];
@@ -92,7 +92,7 @@ fn example_jobs_cover_every_orientation_and_body_with_stable_hashes() {
     assert!(hf
         .height_m
         .iter()
-        .all(|&h| h >= 0.0 && h <= HeightField::MISS_M));
+        .all(|&h| (0.0..=HeightField::MISS_M).contains(&h)));
 
     // Distinct jobs, distinct hashes (the example has no symmetry).
     let mut hashes: Vec<&str> = m.jobs.iter().map(|j| j.hash.as_str()).collect();

@@ -439,7 +439,7 @@ fn runner_test_fe_run_killed_mid_batch_resumes_without_losing_results() {
     child.kill().unwrap();
     child.wait().unwrap();
     let done_at_kill = complete();
-    assert!(done_at_kill >= 2 && done_at_kill < 8, "{done_at_kill}");
+    assert!((2..8).contains(&done_at_kill), "{done_at_kill}");
     std::thread::sleep(Duration::from_millis(300));
     for j in &m.jobs {
         if let Ok(p) = std::fs::read_to_string(base.join(&j.dir).join("sh.pid")) {

@@ -52,6 +52,16 @@ fn tiny_design_report_matches_the_runs() {
     let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
     assert!(md.contains("Not varied"), "{md}");
     assert!(md.contains("paper-test-02") && md.contains("paper-test-11"));
+    // The invariant column agrees with the check of each record (short
+    // runs include the initial fall, so mean F_N/F_g may miss 1).
+    let flagged = md.matches("**SUSPECT**").count();
+    let failing = out
+        .runs
+        .iter()
+        .filter(|r| !tribo::report::doe::invariants_hold(r))
+        .count();
+    assert_eq!(flagged, failing, "{md}");
+    assert!(out.runs.iter().all(|r| r.h0_m.min > 0.0));
 
     // Seeds: scene seed, seed + 1; each run has its own folder and outputs.
     let seeds: Vec<(String, u64)> = out.runs.iter().map(|r| (r.scene.clone(), r.seed)).collect();

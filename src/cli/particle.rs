@@ -106,7 +106,13 @@ pub fn run(a: ParticleArgs) -> anyhow::Result<()> {
         &png,
     )?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&obj)?);
+        use std::io::Write as _;
+        // A closed pipe (e.g. `| head`) is not an error worth a panic.
+        let mut out = std::io::stdout().lock();
+        match writeln!(out, "{}", serde_json::to_string_pretty(&obj)?) {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+            r => r?,
+        }
     }
     eprintln!(
         "{}: {} vertices, {} triangles, volume {:.4e} m³; h_p from {:.4} mm to {:.4} mm",

@@ -146,7 +146,7 @@ impl CurveLibrary {
                 "force_grid_n must start at 0 N and have ≥ 2 points".into()
             ));
         }
-        if f.windows(2).any(|w| !(w[1] > w[0])) || f.iter().any(|x| !x.is_finite()) {
+        if !f.windows(2).all(|w| w[0] < w[1]) || f.iter().any(|x| !x.is_finite()) {
             return Err(bad(
                 "force_grid_n must be finite and strictly increasing".into()
             ));
@@ -176,12 +176,12 @@ impl CurveLibrary {
                     )));
                 }
             }
-            if o.h_m.windows(2).any(|w| !(w[1] < w[0])) {
+            if !o.h_m.windows(2).all(|w| w[1] < w[0]) {
                 return Err(bad(format!(
                     "orientation {i}: h_m is not strictly decreasing in force"
                 )));
             }
-            if !(o.h_p_m > 0.0) {
+            if !(o.h_p_m.is_finite() && o.h_p_m > 0.0) {
                 return Err(bad(format!(
                     "orientation {i}: h_p_m = {} must be > 0",
                     o.h_p_m

@@ -786,9 +786,10 @@ pub fn collect_cached(manifest: &Manifest, results_dir: &Path) -> BTreeMap<Strin
 pub fn backend_by_name(name: &str) -> Result<Box<dyn Backend + Sync>, FeError> {
     match name {
         "freefem" => Ok(Box::new(crate::fe::backend::freefem::FreeFem::default())),
+        "dolfinx" => Ok(Box::new(crate::fe::backend::dolfinx::Dolfinx::default())),
         _ => Err(FeError::UnknownSolver {
             name: name.into(),
-            available: "freefem".into(),
+            available: "freefem, dolfinx".into(),
         }),
     }
 }

@@ -501,7 +501,11 @@ pub fn markdown_table(rows: &[KnobRow]) -> String {
                 }
             }),
             r.error_measure,
-            r.wall_time_s.map_or("n/a".into(), |w| format!("{w:.3}")),
+            r.wall_time_s.map_or("n/a".into(), |w| if w < 0.01 {
+                format!("{w:.2e}")
+            } else {
+                format!("{w:.3}")
+            }),
             r.note.replace('|', "/")
         );
     }

@@ -41,6 +41,21 @@ pub enum DoeError {
     Empty,
 }
 
+/// Tolerance of the invariant check on mean F_N / F_g (a finite run has
+/// sampling noise; far outside this the run is suspect).
+pub const FN_RATIO_TOL: f64 = 0.1;
+/// Tolerance of the momentum balance check, relative to F_g.
+pub const MOMENTUM_TOL: f64 = 1e-6;
+
+/// Whether a run passes the invariant checks: mean F_N/F_g within
+/// [`FN_RATIO_TOL`] of 1, h0 > 0 throughout, momentum error below
+/// [`MOMENTUM_TOL`].
+pub fn invariants_hold(r: &RunRecord) -> bool {
+    (r.mean_fn_over_fg - 1.0).abs() <= FN_RATIO_TOL
+        && r.h0_m.min > 0.0
+        && r.momentum_relative_error <= MOMENTUM_TOL
+}
+
 /// Everything a DOE report needs from one run (one scene, one seed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
@@ -425,12 +440,13 @@ pub fn write_report(
 
     // Invariants per run.
     let mut inv = String::from(
-        "| scene | seed | mean F_N / F_g | momentum error / F_g | mean ḣ0 / (µm/s) | steps | extrapolated evals | wall / s |\n|---|---|---|---|---|---|---|---|\n",
+        "| scene | seed | mean F_N / F_g | momentum error / F_g | mean ḣ0 / (µm/s) | steps | extrapolated evals | wall / s | check |\n|---|---|---|---|---|---|---|---|---|\n",
     );
+    let suspects: Vec<&RunRecord> = runs.iter().filter(|r| !invariants_hold(r)).collect();
     for r in runs {
         let _ = writeln!(
             inv,
-            "| {} | {} | {:.4} | {:.2e} | {:.3} | {} | {} | {:.1} |",
+            "| {} | {} | {:.4} | {:.2e} | {:.3} | {} | {} | {:.1} | {} |",
             r.scene,
             r.seed,
             r.mean_fn_over_fg,
@@ -438,7 +454,12 @@ pub fn write_report(
             r.h0dot_m_per_s.mean * 1e6,
             r.steps_accepted,
             r.extrapolated_evaluations,
-            r.wall_time_s
+            r.wall_time_s,
+            if invariants_hold(r) {
+                "ok"
+            } else {
+                "**SUSPECT**"
+            }
         );
     }
 
@@ -458,6 +479,28 @@ pub fn write_report(
         libraries.join("; "),
         CONFIDENCE * 100.0
     );
+    if !suspects.is_empty() {
+        let _ = writeln!(
+            md,
+            "## Runs that violate the invariants\n\nmean F_N/F_g outside [{:.2}, {:.2}], a gap h0 ≤ 0, or a momentum error above {:.0e}; they are included in every statistic below — check them:\n",
+            1.0 - FN_RATIO_TOL,
+            1.0 + FN_RATIO_TOL,
+            MOMENTUM_TOL
+        );
+        for r in &suspects {
+            let _ = writeln!(
+                md,
+                "- {} seed {}: mean F_N/F_g = {:.4}, h0 min = {:.4} mm, momentum error {:.2e} (outputs in `{}`)",
+                r.scene,
+                r.seed,
+                r.mean_fn_over_fg,
+                r.h0_m.min * 1e3,
+                r.momentum_relative_error,
+                r.run_dir
+            );
+        }
+        md.push('\n');
+    }
     if !failures.is_empty() {
         let _ = writeln!(md, "## Failed runs\n");
         for (s, seed, e) in failures {
@@ -478,6 +521,7 @@ pub fn write_report(
         "title": title,
         "confidence": CONFIDENCE,
         "runs": runs,
+        "invariants_hold": runs.iter().map(invariants_hold).collect::<Vec<_>>(),
         "points": points,
         "failures": failures.iter().map(|(s, seed, e)| serde_json::json!({"scene": s, "seed": seed, "error": e})).collect::<Vec<_>>(),
     });
@@ -815,6 +859,21 @@ mod tests {
             f.iter().map(|l| l.0).collect::<Vec<_>>(),
             [100.0, 200.0, 300.0, 400.0, 500.0]
         );
+    }
+
+    #[test]
+    fn invariant_check_flags_a_falling_specimen() {
+        let mut r = rec("a", 10, 0.1, 100.0, 1);
+        assert!(invariants_hold(&r));
+        r.mean_fn_over_fg = 0.35;
+        assert!(!invariants_hold(&r));
+        let mut r = rec("a", 10, 0.1, 100.0, 1);
+        r.h0_m.min = -17.0;
+        assert!(!invariants_hold(&r));
+        let dir = tempfile::tempdir().unwrap();
+        write_report(dir.path(), "t", &[r], &[RunSamples::default()], &[]).unwrap();
+        let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+        assert!(md.contains("violate the invariants") && md.contains("**SUSPECT**"));
     }
 
     #[test]
