@@ -88,7 +88,7 @@ fn richardson(f: [f64; 3], r: f64) -> (Option<f64>, Option<f64>, Option<f64>) {
         return (None, None, None);
     }
     let p = (d1 / d2).ln() / r.ln();
-    let f_inf = f[2] + d2 / (r.powf(p) - 1.0);
+    let f_inf = f[2] - d2 / (r.powf(p) - 1.0);
     (Some(p), Some(f_inf), Some(((f[2] - f_inf) / f_inf).abs()))
 }
 

@@ -40,13 +40,21 @@ fn trajectory_error_falls_with_rtol() {
             let mut t = s.clone();
             t.integrator.rtol = rtol;
             let r = tribo::dynamics::simulate(&t.sim_config(), &table).unwrap();
-            (rtol, r.timeseries.h0_m.clone(), r.wall_time_s, r.counters.steps_accepted)
+            (
+                rtol,
+                r.timeseries.h0_m.clone(),
+                r.wall_time_s,
+                r.counters.steps_accepted,
+            )
         })
         .collect();
     let rows = rtol_trajectory_rows(&runs, "short");
     let e: Vec<f64> = rows.iter().map(|r| r.error.unwrap()).collect();
     assert_eq!(e[3], 0.0, "the tightest is the reference");
-    assert!(e[0] > 3.0 * e[1] && e[1] > 3.0 * e[2], "not converging: {e:?}");
+    assert!(
+        e[0] > 3.0 * e[1] && e[1] > 3.0 * e[2],
+        "not converging: {e:?}"
+    );
     let dir = tempfile::tempdir().unwrap();
     let table_md = write_accuracy(dir.path(), &rows, "test").unwrap();
     assert!(table_md.contains("0 (reference)"));

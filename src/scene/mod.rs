@@ -559,12 +559,14 @@ pub struct IntegratorSpec {
 }
 
 impl Default for IntegratorSpec {
+    /// The dynamics stage's defaults ([`crate::dynamics::SimConfig`]).
     fn default() -> Self {
+        let d = crate::dynamics::SimConfig::default();
         IntegratorSpec {
-            rtol: 1e-6,
-            max_step_s: None,
-            output_dt_s: 2e-4,
-            history_stride: 5,
+            rtol: d.rtol,
+            max_step_s: d.max_step_s,
+            output_dt_s: d.output_dt_s,
+            history_stride: d.history_stride,
         }
     }
 }
