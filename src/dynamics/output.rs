@@ -252,11 +252,23 @@ pub fn npy_bytes(data: &[f64], n_rows: usize, n_cols: usize) -> Vec<u8> {
 
 /// Writes every output of `result` into `dir` (created): timeseries.csv,
 /// particles.npy + particles.json (when histories are on), summary.json,
-/// timeseries.png. Returns the summary.
+/// timeseries.png. Returns the summary. Same as
+/// [`write_outputs_with`]`(…, plots = true)`.
 pub fn write_outputs(
     result: &SimResult,
     dir: &Path,
     provenance: RunProvenance,
+) -> Result<Summary, DynamicsError> {
+    write_outputs_with(result, dir, provenance, true)
+}
+
+/// [`write_outputs`] with the plot optional: `plots = false` skips
+/// timeseries.png (batch runs over many seeds); every other file is written.
+pub fn write_outputs_with(
+    result: &SimResult,
+    dir: &Path,
+    provenance: RunProvenance,
+    plots: bool,
 ) -> Result<Summary, DynamicsError> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let ts = &result.timeseries;
@@ -303,7 +315,9 @@ pub fn write_outputs(
     let s = summary(result, provenance);
     let p = dir.join("summary.json");
     crate::util::atomic_write_json(&p, &s).map_err(io_err(&p))?;
-    plot_timeseries(result, &dir.join("timeseries.png"))?;
+    if plots {
+        plot_timeseries(result, &dir.join("timeseries.png"))?;
+    }
     Ok(s)
 }
 

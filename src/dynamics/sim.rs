@@ -218,15 +218,22 @@ impl<'a> Model<'a> {
         }
     }
 
-    /// Force of active particle k at time t (Eq. 2 weighting, §1.4 inversion).
+    /// Force of active or held particle k at time t (Eq. 2 weighting, §1.4
+    /// inversion). A held particle sits at the inlet edge: its gap is
+    /// `h_edge = z2 + full chamfer rise` (the same number as its release
+    /// test in [`Self::event_state`]), so its force is continuous at release.
     #[inline]
     fn particle_force(&mut self, k: usize, t: f64, z2: f64, v: f64, phi: f64) -> PForce {
         let slot = &mut self.slots[k];
         let st = &mut slot.st;
-        let theta = st.theta_rad(t);
-        let (s, _c) = theta.sin_cos();
-        let y = self.tri.y_c_m + st.rho_m * s;
-        let h = z2 + self.tri.chamfer_rise_m(y);
+        let h = if st.motion == Motion::Held {
+            z2 + self.tri.full_rise_m()
+        } else {
+            let theta = st.theta_rad(t);
+            let (s, _c) = theta.sin_cos();
+            let y = self.tri.y_c_m + st.rho_m * s;
+            z2 + self.tri.chamfer_rise_m(y)
+        };
         let rolling = st.motion == Motion::Rolling;
         let curve = if rolling {
             let r = st.r_body(phi);
@@ -273,8 +280,14 @@ impl<'a> Model<'a> {
             }
         }
         let (mut f_n, mut a, mut b) = (0.0, 0.0, 0.0);
-        for i in 0..self.active.len() {
-            let k = self.active[i];
+        let n_active = self.active.len();
+        for i in 0..n_active + self.held.len() {
+            // Held particles carry load too (module docs, "inlet hold").
+            let k = if i < n_active {
+                self.active[i]
+            } else {
+                self.held[i - n_active]
+            };
             let p = self.particle_force(k, t, z2, v, y[3 + k]);
             self.c.particle_force_evaluations += 1;
             if p.extrapolated {
@@ -1044,7 +1057,7 @@ impl Outputs {
             for k in 0..model.n() {
                 let phi = self.yi[3 + k];
                 let active =
-                    model.slots[k].st.in_footprint && model.slots[k].st.motion != Motion::Held;
+                    model.slots[k].st.in_footprint || model.slots[k].st.motion == Motion::Held;
                 let (p, dz2, extra) = if active {
                     let p = model.particle_force(k, to, z2, v, phi);
                     let (dz2, ex2) = if p.f_load_n > 0.0 {

@@ -148,9 +148,10 @@ mod tests {
         let hf = sphere_height_field(1e-3, 2e-4, 41);
         let c = 20 * 41 + 20;
         assert!(hf.height_m[c].abs() < 1e-15, "{}", hf.height_m[c]);
-        // ρ = 1e-4 m: R − √(R² − ρ²) ≈ ρ²/(2R) = 5e-6 m
+        // ρ = 1e-4 m: R − √(R² − ρ²) = ρ²/(2R) + ρ⁴/(8R³) + O(ρ⁶/R⁵)
+        //            = 5e-6 m + 1.25e-8 m + 1.6e-11 m
         let h = sphere_height_m(1e-3, 1e-4);
-        assert!((h - 5e-6).abs() < 1e-8, "{h}");
+        assert!((h - (5e-6 + 1.25e-8)).abs() < 1e-10, "{h}");
         assert_eq!(sphere_height_m(1e-3, 1.1e-3), HeightField::MISS_M);
     }
 
