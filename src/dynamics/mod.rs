@@ -24,7 +24,27 @@
 //! and the step is retaken up to the event; footprint crossings and
 //! re-entry are scheduled exactly (analytic in time). Forces change
 //! discontinuously only at scheduled events (a particle entering through a
-//! side edge or leaving the footprint while loaded).
+//! side edge or leaving the footprint while loaded, a particle being held
+//! at the inlet edge).
+//!
+//! # Model choice: the inlet hold carries load
+//! SPEC §2.3 holds a particle at the inlet edge (y = −L/2) while its height
+//! h*_k(0) exceeds the gap there, `h_edge = z2 + full chamfer rise`. Such a
+//! particle is by definition taller than the gap at the edge, i.e. it is
+//! squeezed between the disc and the specimen's inlet chamfer edge, so it
+//! carries the load `F_k = q_k·F_load(h_edge, r_k)` with the same Eq. 2
+//! weighting q_k and the same curve evaluation (§1.4 inversion of its
+//! interpolated curve, fixed r_k: it does not rotate) as any loaded
+//! particle. It counts as loaded for n_loaded and the statistics, its
+//! force enters the Jacobian (dF/dh at h_edge), its Δz2 for the topography
+//! is Δz2*(F_load(h_edge)) at its held position, and it reports λ = 1 (at
+//! rest with the specimen). It is released (an event located like the
+//! contact events) when `h*_k(0) ≤ h_edge`, where its force is 0: the
+//! force is continuous at release and jumps on only at the scheduled
+//! hold (entry) event. Without this, a specimen whose gap closed below
+//! every particle's height fell without limit onto held, force-free
+//! particles; with it the specimen rests on the held particles and
+//! "loaded", "rolling/held" and "too tall to enter" agree.
 
 pub mod config;
 pub mod integrator;

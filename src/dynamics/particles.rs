@@ -14,16 +14,21 @@ pub enum Motion {
     Carried,
     /// λ = 0.5: rolling between the bodies (loaded).
     Rolling,
-    /// Held at the inlet edge (neither advanced nor rotated), unloaded.
+    /// λ = 1: held at the inlet edge (neither advanced nor rotated, i.e. at
+    /// rest with the specimen), taller than the gap there and therefore
+    /// loaded: squeezed between the disc and the inlet chamfer edge (see
+    /// the "inlet hold" model choice in [`crate::dynamics`]).
     Held,
 }
 
 impl Motion {
-    /// λ (Held reports 0: it is not between the bodies).
+    /// λ of SPEC §2.3: 0 carried, 0.5 rolling, 1 held (the kinematics of a
+    /// held particle, v = v2 = 0 and ω_z = ω_2z = 0, are those of λ = 1).
     pub fn lambda(self) -> f64 {
         match self {
+            Motion::Carried => 0.0,
             Motion::Rolling => 0.5,
-            _ => 0.0,
+            Motion::Held => 1.0,
         }
     }
 }
@@ -98,7 +103,7 @@ pub struct ParticleState {
     pub motion: Motion,
     /// Footprint intervals of the circle of radius ρ.
     pub intervals: Vec<FootprintInterval>,
-    /// Under the footprint (and not held)?
+    /// Under the footprint and free to move (false while held at the inlet edge)?
     pub in_footprint: bool,
     /// Time of the next scheduled positional event, s.
     pub next_event_t_s: f64,

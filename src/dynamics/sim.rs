@@ -281,7 +281,7 @@ impl<'a> Model<'a> {
         }
         let (mut f_n, mut a, mut b) = (0.0, 0.0, 0.0);
         let n_active = self.active.len();
-        for i in 0..n_active + self.held.len() {
+        for i in 0..n_active {
             // Held particles carry load too (module docs, "inlet hold").
             let k = if i < n_active {
                 self.active[i]
@@ -441,6 +441,8 @@ impl<'a> Model<'a> {
                     self.set_motion(k, Motion::Held);
                     self.slots[k].st.in_footprint = false;
                     self.c.inlet_holds += 1;
+                    // Held = squeezed at the edge = loaded (module docs).
+                    self.c.first_contact_t_s.get_or_insert(t);
                 } else {
                     self.slots[k].st.in_footprint = true;
                     self.slots[k].st.hysteresis_m = EVENT_TOL_M;
