@@ -1,10 +1,12 @@
-//! Hard cases of the FE stage (issue: "hard cases finish with monotone
-//! curves and no failed step"): the copper jobs of the built-in example
-//! particle pressed vertex-down, edge-down and face-down (a flat punch with
-//! an edge singularity), at the draft level, through the real pipeline
-//! (`tribo fe-prepare`, `tribo fe-run`, gmsh + FreeFEM). About 1–2 min.
+//! Hard cases of the FE stage, and the two backends cross-validated on them:
+//! the copper jobs of the built-in example particle pressed vertex-down,
+//! edge-down and face-down (a flat punch with an edge singularity), at the
+//! draft level, through the real pipeline (`tribo fe-prepare`, `tribo
+//! fe-run`) with gmsh + FreeFEM and with gmsh + meshio + dolfinx. Each must
+//! finish with a monotone curve, no cut-back, at the force target; the two
+//! independent decks must give the same curve (same gmsh mesh). ~1–2 min.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use tribo::fe::manifest::{Body, Manifest, ManifestJob};
 
@@ -24,28 +26,24 @@ fn tribo() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tribo"))
 }
 
-#[test]
-fn example_vertex_edge_and_face_down_finish_monotone_without_failed_steps() {
-    let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path();
+/// Prepares the example particle's draft jobs for `solver` under `out`.
+fn prepare(out: &Path, solver: &str) -> (PathBuf, Manifest) {
     let st = tribo()
-        .args([
-            "fe-prepare",
-            "--builtin",
-            "example",
-            "--accuracy",
-            "draft",
-            "--out",
-        ])
+        .args(["fe-prepare", "--builtin", "example", "--accuracy", "draft"])
+        .args(["--solver", solver, "--out"])
         .arg(out)
         .status()
         .unwrap();
-    assert!(st.success(), "fe-prepare failed");
-    let mpath = out.join("solver_decks/example/draft-freefem/manifest.json");
-    let mut m = Manifest::load(&mpath).unwrap();
-    let base = Manifest::base_dir(&mpath);
+    assert!(st.success(), "fe-prepare --solver {solver} failed");
+    let mpath = out.join(format!("solver_decks/example/draft-{solver}/manifest.json"));
+    let m = Manifest::load(&mpath).unwrap();
+    (mpath, m)
+}
 
-    // (job, points at 1 nm, 1 µm, 10 µm of first contact)
+/// Picks the vertex-, edge- and face-down copper jobs (ids).
+fn hard_jobs(mpath: &Path, m: &Manifest) -> Vec<(String, &'static str)> {
+    let base = Manifest::base_dir(mpath);
+    // (job, points within 1 nm, 1 µm, 10 µm of first contact)
     let copper: Vec<(&ManifestJob, [usize; 3])> = m
         .jobs
         .iter()
@@ -71,16 +69,23 @@ fn example_vertex_edge_and_face_down_finish_monotone_without_failed_steps() {
         .expect("an edge-down copper job");
     assert!(face.1[0] > 20, "face-down job touches {:?} points", face.1);
     assert!(edge.1[1] >= 5, "edge-down job touches {:?} points", edge.1);
-    let chosen: Vec<(String, &str)> = vec![
+    vec![
         (vertex.0.id.clone(), "vertex-down"),
         (edge.0.id.clone(), "edge-down"),
         (face.0.id.clone(), "face-down"),
-    ];
+    ]
+}
+
+/// Runs only the `chosen` jobs of the manifest; returns (label, depths m, forces N).
+fn run_chosen(
+    mpath: &Path,
+    mut m: Manifest,
+    chosen: &[(String, &'static str)],
+    results: &Path,
+) -> Vec<(&'static str, Vec<f64>, Vec<f64>)> {
     m.jobs.retain(|j| chosen.iter().any(|(id, _)| *id == j.id));
     assert_eq!(m.jobs.len(), 3);
-    m.save(&mpath).unwrap();
-
-    let results = out.join("results");
+    m.save(mpath).unwrap();
     let o = tribo()
         .args([
             "fe-run",
@@ -90,25 +95,21 @@ fn example_vertex_edge_and_face_down_finish_monotone_without_failed_steps() {
             "--no-progress",
             "--manifest",
         ])
-        .arg(&mpath)
+        .arg(mpath)
         .arg("--results")
-        .arg(&results)
+        .arg(results)
         .output()
         .unwrap();
     let log = String::from_utf8_lossy(&o.stderr).into_owned() + &String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "fe-run failed:\n{log}");
-
-    for job in &m.jobs {
-        let what = chosen.iter().find(|(id, _)| *id == job.id).unwrap().1;
-        let r: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(results.join("cache").join(&job.hash).join("result.json"))
-                .unwrap_or_else(|e| {
-                    panic!("{what} job {} has no cached result: {e}\n{log}", job.id)
-                }),
-        )
-        .unwrap();
+    let mut curves = Vec::new();
+    for (id, what) in chosen {
+        let job = m.jobs.iter().find(|j| j.id == *id).unwrap();
+        let path = results.join("cache").join(&job.hash).join("result.json");
+        let text = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{what} job {id}: no cached result {path:?}: {e}\n{log}"));
+        let r: serde_json::Value = serde_json::from_str(&text).unwrap();
         let steps = r["steps"].as_array().unwrap();
-        assert!(steps.len() >= 4, "{what}: only {} steps", steps.len());
         let f: Vec<f64> = steps
             .iter()
             .map(|s| s["force_n"].as_f64().unwrap())
@@ -119,13 +120,14 @@ fn example_vertex_edge_and_face_down_finish_monotone_without_failed_steps() {
             .collect();
         let cutbacks: u64 = steps.iter().map(|s| s["cutbacks"].as_u64().unwrap()).sum();
         println!(
-            "{what} ({}): {} steps, F_end = {:.0} N at d = {:.3} mm, cutbacks {cutbacks}, stop {}",
-            job.id,
+            "{} {what} ({id}): {} steps, F_end = {:.0} N at d = {:.3} mm, cutbacks {cutbacks}, stop {}",
+            m.solver,
             steps.len(),
             f.last().unwrap(),
             d.last().unwrap() * 1e3,
             r["stop_reason"]
         );
+        assert!(steps.len() >= 4, "{what}: only {} steps", steps.len());
         assert!(
             f.windows(2).all(|w| w[1] > w[0]),
             "{what}: force not monotone: {f:?}"
@@ -140,6 +142,49 @@ fn example_vertex_edge_and_face_down_finish_monotone_without_failed_steps() {
             "{what}: stopped at {} N below the {} N target",
             f.last().unwrap(),
             job.control.force_target_n
+        );
+        curves.push((*what, d, f));
+    }
+    curves
+}
+
+/// Force at depth `x` by linear interpolation of a monotone curve (None outside it).
+fn force_at(d: &[f64], f: &[f64], x: f64) -> Option<f64> {
+    let i = d.windows(2).position(|w| w[0] <= x && x <= w[1])?;
+    let t = (x - d[i]) / (d[i + 1] - d[i]);
+    Some(f[i] + t * (f[i + 1] - f[i]))
+}
+
+#[test]
+fn example_vertex_edge_and_face_down_finish_monotone_and_both_backends_agree() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path();
+    let results = out.join("results");
+    let (ff_path, ff) = prepare(out, "freefem");
+    let chosen = hard_jobs(&ff_path, &ff);
+    let ff_curves = run_chosen(&ff_path, ff, &chosen, &results);
+    let (dx_path, dx) = prepare(out, "dolfinx");
+    let dx_curves = run_chosen(&dx_path, dx, &chosen, &results);
+
+    for ((what, d_ff, f_ff), (_, d_dx, f_dx)) in ff_curves.iter().zip(&dx_curves) {
+        // Compare at the FreeFEM steps that the dolfinx curve spans.
+        let mut worst: f64 = 0.0;
+        let mut compared = 0;
+        for (&x, &fa) in d_ff.iter().zip(f_ff) {
+            if let Some(fb) = force_at(d_dx, f_dx, x) {
+                worst = worst.max((fb - fa).abs() / fa);
+                compared += 1;
+            }
+        }
+        println!("{what}: FreeFEM vs dolfinx, worst relative force difference {worst:.2e} over {compared} depths");
+        assert!(
+            compared >= 3,
+            "{what}: curves overlap at only {compared} depths"
+        );
+        assert!(
+            worst < 0.02,
+            "{what}: backends differ by {:.1} %",
+            100.0 * worst
         );
     }
 }

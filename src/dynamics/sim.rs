@@ -281,7 +281,7 @@ impl<'a> Model<'a> {
         }
         let (mut f_n, mut a, mut b) = (0.0, 0.0, 0.0);
         let n_active = self.active.len();
-        for i in 0..n_active {
+        for i in 0..n_active + self.held.len() {
             // Held particles carry load too (module docs, "inlet hold").
             let k = if i < n_active {
                 self.active[i]
