@@ -19,6 +19,6 @@ pub mod orient;
 pub mod particle;
 pub mod report;
 pub mod scene;
-pub mod topography;
 pub mod toolcheck;
+pub mod topography;
 pub mod util;

@@ -75,6 +75,12 @@ fn specimen_rests_on_particles_held_at_the_inlet_edge() {
         "mean F_N {mean_fn} N vs F_g {} N",
         cfg.f_g_n
     );
+    eprintln!(
+        "h0 min {h0_min:e} m (bound {h0_bound:e} m, h*(0) − rise {:e} m), \
+         mean F_N / F_g = {}",
+        h_star0 - rise,
+        mean_fn / cfg.f_g_n
+    );
     let q = r.momentum.mean_fn_quadrature_n / cfg.f_g_n;
     assert!((q - 1.0).abs() < 0.02, "quadrature mean F_N / F_g = {q}");
     assert!(r.momentum.relative_error < 1e-6, "{:?}", r.momentum);

@@ -18,15 +18,14 @@
 
 mod fe_cross_common;
 
-use fe_cross_common::{hertz_force_fixed_base_n, loglog_cubic_fit};
-use std::sync::Mutex;
+use fe_cross_common::{
+    hertz_force_fixed_base_n, job_input as sphere_job, loglog_cubic_fit, SOLVER,
+};
 use tribo::fe::backend::dolfinx::Dolfinx;
 use tribo::fe::backend::freefem::FreeFem;
 use tribo::fe::backend::{run_job_blocking, Backend, JobInput, JobOutput, JobStatus};
-use tribo::fe::job::{Control, HeightField, Material, MeshSpec, StepRecord};
+use tribo::fe::job::{Control, Material, MeshSpec, StepRecord};
 use tribo::fe::sphere::{hertz_force_eq, sphere_height_field, tabor_pressure_ratio};
-
-static SOLVER: Mutex<()> = Mutex::new(());
 
 const R_M: f64 = 1e-3;
 
@@ -108,22 +107,6 @@ fn assert_curves_agree(
     }
     assert!(n_equal >= 3, "{label}: only {n_equal} common depths");
     worst
-}
-
-fn sphere_job(
-    material: Material,
-    mesh: MeshSpec,
-    control: Control,
-    hf: HeightField,
-    label: &str,
-) -> JobInput {
-    JobInput {
-        material,
-        mesh,
-        control,
-        height_field: hf,
-        label: label.into(),
-    }
 }
 
 fn coarse_plastic(material: Material, label: &str) -> JobInput {

@@ -10,87 +10,21 @@
 
 mod fe_cross_common;
 
-use fe_cross_common::hertz_force_fixed_base_n;
-use std::process::Command;
-use std::sync::Mutex;
-use tribo::fe::backend::dolfinx::{Dolfinx, DECK_FILE, MSH_FILE, XDMF_FILE, XDMF_H5_FILE};
-use tribo::fe::backend::{
-    run_job_blocking, Backend, BackendError, JobInput, JobOutput, JobStatus, StopReason,
+use fe_cross_common::{
+    assert_copper_in_tabor_band, control, cube_block as block, hertz_force_fixed_base_n,
+    job_input as job, run_logged,
 };
-use tribo::fe::job::{Control, HeightField, Material, MeshSpec};
+use std::process::Command;
+use tribo::fe::backend::dolfinx::{Dolfinx, DECK_FILE, MSH_FILE, XDMF_FILE, XDMF_H5_FILE};
+use tribo::fe::backend::{Backend, BackendError, JobInput, JobOutput, JobStatus, StopReason};
+use tribo::fe::job::Material;
 use tribo::fe::meshio::{msh_to_xdmf, MeshioError};
-use tribo::fe::sphere::{hertz_force_eq, sphere_height_field, tabor_pressure_ratio};
-
-static SOLVER: Mutex<()> = Mutex::new(());
+use tribo::fe::sphere::{hertz_force_eq, sphere_height_field};
 
 const R_M: f64 = 1e-3;
 
-fn control(depth_max_m: f64, n_steps: usize) -> Control {
-    Control {
-        force_target_n: 5000.0,
-        depth_max_m,
-        n_steps,
-        penalty_factor: 10.0,
-        newton_rtol: 1e-6,
-        max_newton_its: 30,
-        max_cutbacks: 6,
-    }
-}
-
-fn job(
-    material: Material,
-    mesh: MeshSpec,
-    control: Control,
-    hf: HeightField,
-    label: &str,
-) -> JobInput {
-    JobInput {
-        material,
-        mesh,
-        control,
-        height_field: hf,
-        label: label.into(),
-    }
-}
-
 fn run(j: &JobInput) -> JobOutput {
-    let _guard = SOLVER.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::Builder::new()
-        .prefix(&format!("tribo-dx-{}-", j.label))
-        .tempdir()
-        .unwrap();
-    let out = run_job_blocking(&Dolfinx::default(), j, dir.path())
-        .unwrap_or_else(|e| panic!("job {} did not run: {e}", j.label));
-    eprintln!(
-        "{}: {} DOFs, {} steps, wall {:.1} s, cpu {:.1} s, timings {}",
-        j.label,
-        out.dofs,
-        out.steps.len(),
-        out.solver_wall_s,
-        out.solver_cpu_s,
-        out.timings
-    );
-    for s in &out.steps {
-        eprintln!(
-            "  d = {:.5} mm  F = {:9.3} N  A = {:.5} mm²  its {}  cuts {}",
-            s.depth_m * 1e3,
-            s.force_n,
-            s.area_m2 * 1e6,
-            s.newton_its,
-            s.cutbacks
-        );
-    }
-    out
-}
-
-fn block(half_width_m: f64, h0_m: f64, grading: f64, h_max_m: f64) -> MeshSpec {
-    MeshSpec {
-        half_width_m,
-        depth_m: half_width_m,
-        h_fine_m: h0_m,
-        grading,
-        h_max_m,
-    }
+    run_logged(&Dolfinx::default(), j, "tribo-dx-")
 }
 
 fn coarse_job() -> JobInput {
@@ -320,32 +254,7 @@ fn copper_sphere_reaches_the_fully_plastic_pressure_and_steel_is_stiffer() {
         hf.clone(),
         "cu-sphere",
     ));
-    assert!(
-        matches!(cu.status, JobStatus::Completed { .. }),
-        "{:?}",
-        cu.status
-    );
-    let mut last_f = 0.0;
-    for s in &cu.steps {
-        assert!(
-            s.force_n > last_f,
-            "force not increasing at d = {}",
-            s.depth_m
-        );
-        last_f = s.force_n;
-        let ratio = tabor_pressure_ratio(s.force_n, R_M, s.depth_m, 314e6);
-        eprintln!(
-            "copper: d/R = {:.3}, F/(2πRd σ0) = {ratio:.3}",
-            s.depth_m / R_M
-        );
-        if s.depth_m >= 0.05 * R_M - 1e-12 {
-            assert!(
-                (2.6..=3.6).contains(&ratio),
-                "F/(2πRd σ0) = {ratio} at d = {}",
-                s.depth_m
-            );
-        }
-    }
+    assert_copper_in_tabor_band(&cu, R_M);
     let st = run(&job(
         Material::steel_16mncr5(),
         mesh,

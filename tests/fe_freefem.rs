@@ -7,30 +7,17 @@
 //! machine has two cores shared with other work); each test takes
 //! 10–60 s. Run: `cargo test --release --test fe_freefem -- --test-threads=1`
 
-use std::sync::Mutex;
+mod fe_cross_common;
+
+use fe_cross_common::{assert_copper_in_tabor_band, control, cube_block, job_input, run_logged};
 use tribo::fe::backend::freefem::FreeFem;
-use tribo::fe::backend::{run_job_blocking, Backend, JobInput, JobOutput, JobStatus, StopReason};
+use tribo::fe::backend::{Backend, JobOutput, JobStatus, StopReason};
 use tribo::fe::job::{Control, HeightField, Material, MeshSpec};
 use tribo::fe::sphere::{
     flat_punch_height_field, hertz_force_eq, log_cubic_fit_force, sphere_height_field,
-    tabor_pressure_ratio,
 };
 
-static SOLVER: Mutex<()> = Mutex::new(());
-
 const R_M: f64 = 1e-3;
-
-fn control(depth_max_m: f64, n_steps: usize) -> Control {
-    Control {
-        force_target_n: 5000.0,
-        depth_max_m,
-        n_steps,
-        penalty_factor: 10.0,
-        newton_rtol: 1e-6,
-        max_newton_its: 30,
-        max_cutbacks: 6,
-    }
-}
 
 fn run(
     material: Material,
@@ -39,50 +26,13 @@ fn run(
     hf: HeightField,
     label: &str,
 ) -> JobOutput {
-    let _guard = SOLVER.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::Builder::new()
-        .prefix(&format!("tribo-ff-{label}-"))
-        .tempdir()
-        .unwrap();
-    let job = JobInput {
-        material,
-        mesh,
-        control,
-        height_field: hf,
-        label: label.into(),
-    };
-    let out = run_job_blocking(&FreeFem::default(), &job, dir.path())
-        .unwrap_or_else(|e| panic!("job {label} did not run: {e}"));
-    eprintln!(
-        "{label}: {} DOFs, {} steps, wall {:.1} s, cpu {:.1} s, timings {}",
-        out.dofs,
-        out.steps.len(),
-        out.solver_wall_s,
-        out.solver_cpu_s,
-        out.timings
-    );
-    for s in &out.steps {
-        eprintln!(
-            "  d = {:.5} mm  F = {:9.3} N  A = {:.5} mm²  its {}  cuts {}",
-            s.depth_m * 1e3,
-            s.force_n,
-            s.area_m2 * 1e6,
-            s.newton_its,
-            s.cutbacks
-        );
-    }
-    out
+    let job = job_input(material, mesh, control, hf, label);
+    run_logged(&FreeFem::default(), &job, "tribo-ff-")
 }
 
 /// A block for the sphere at depths up to ~0.1 R: graded from h0.
 fn sphere_mesh(h0_m: f64, grading: f64, half_width_m: f64, h_max_m: f64) -> MeshSpec {
-    MeshSpec {
-        half_width_m,
-        depth_m: half_width_m,
-        h_fine_m: h0_m,
-        grading,
-        h_max_m,
-    }
+    cube_block(half_width_m, h0_m, grading, h_max_m)
 }
 
 #[test]
@@ -145,32 +95,7 @@ fn copper_sphere_reaches_the_fully_plastic_pressure_and_steel_is_stiffer() {
         hf.clone(),
         "cu-sphere",
     );
-    assert!(
-        matches!(cu.status, JobStatus::Completed { .. }),
-        "{:?}",
-        cu.status
-    );
-    let mut last_f = 0.0;
-    for s in &cu.steps {
-        assert!(
-            s.force_n > last_f,
-            "force not increasing at d = {}",
-            s.depth_m
-        );
-        last_f = s.force_n;
-        let ratio = tabor_pressure_ratio(s.force_n, R_M, s.depth_m, 314e6);
-        eprintln!(
-            "copper: d/R = {:.3}, F/(2πRd σ0) = {ratio:.3}",
-            s.depth_m / R_M
-        );
-        if s.depth_m >= 0.05 * R_M - 1e-12 {
-            assert!(
-                (2.6..=3.6).contains(&ratio),
-                "F/(2πRd σ0) = {ratio} at d = {}",
-                s.depth_m
-            );
-        }
-    }
+    assert_copper_in_tabor_band(&cu, R_M);
     let st = run(
         Material::steel_16mncr5(),
         mesh,

@@ -32,6 +32,15 @@ pub fn box_mesh(edges_m: [f64; 3]) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
     (v, t)
 }
 
+/// Sphere of radius `radius_m` centred at the origin: the icosphere, an
+/// icosahedron subdivided `level` times (20·4^level outward triangles,
+/// 10·4^level + 2 vertices) with every vertex on the sphere. The one
+/// icosphere generator of the crate (scene sphere particles and tests use
+/// it); it is [`ellipsoid_mesh`] with three equal semi-axes.
+pub fn icosphere(radius_m: f64, level: u32) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
+    ellipsoid_mesh([radius_m; 3], level)
+}
+
 /// Ellipsoid with semi-axes `semi_axes_m` (along x, y, z): an icosahedron
 /// subdivided `level` times (20·4^level triangles, 10·4^level + 2 vertices),
 /// projected to the unit sphere, then scaled. Every vertex lies on the

@@ -1,6 +1,6 @@
 //! Reports: plots and tables shared by the stages.
 
+pub mod accuracy;
+pub mod doe;
 pub mod plot;
 pub mod stats;
-pub mod doe;
-pub mod accuracy;

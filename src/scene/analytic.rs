@@ -20,6 +20,8 @@
 use super::{Effect, EffectSet, MaterialsSpec};
 use crate::curves::analytic::AnalyticMaterial;
 use crate::curves::{CurveError, CurveLibrary, OrientationCurve, Provenance, FORMAT};
+#[cfg(test)]
+use crate::particle::shapes::icosphere;
 use nalgebra::{Point3, Vector3};
 
 /// One support orientation for the analytic model.
@@ -236,72 +238,6 @@ pub fn library(
     };
     lib.validate("analytic scene library")?;
     Ok(lib)
-}
-
-/// An icosphere of radius `radius_m`: the icosahedron subdivided
-/// `subdivisions` times and projected onto the sphere (10·4^k + 2
-/// vertices), outward triangles. Used as the sphere particle's mesh.
-pub fn icosphere(radius_m: f64, subdivisions: usize) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v: Vec<Vector3<f64>> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vector3::new(x, y, z).normalize())
-    .collect();
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..subdivisions {
-        let mut mid = std::collections::HashMap::new();
-        let mut midpoint = |a: u32, b: u32, v: &mut Vec<Vector3<f64>>| -> u32 {
-            let key = (a.min(b), a.max(b));
-            *mid.entry(key).or_insert_with(|| {
-                v.push(((v[a as usize] + v[b as usize]) * 0.5).normalize());
-                (v.len() - 1) as u32
-            })
-        };
-        let mut g = Vec::with_capacity(f.len() * 4);
-        for [a, b, c] in f {
-            let ab = midpoint(a, b, &mut v);
-            let bc = midpoint(b, c, &mut v);
-            let ca = midpoint(c, a, &mut v);
-            g.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        f = g;
-    }
-    let pts = v.into_iter().map(|p| Point3::from(p * radius_m)).collect();
-    (pts, f)
 }
 
 #[cfg(test)]

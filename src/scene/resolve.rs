@@ -141,7 +141,7 @@ pub fn particle(scene: &Scene) -> Result<(Particle, Vec<String>), ResolveError> 
                 .particle
                 .radius_m
                 .ok_or_else(|| err("kind = \"sphere\" needs radius_m".into()))?;
-            let (v, t) = analytic::icosphere(r, 4);
+            let (v, t) = crate::particle::shapes::icosphere(r, 4);
             Particle::from_indexed(
                 &format!("sphere-{:.0}um", r * 1e6),
                 Path::new("<icosphere>"),

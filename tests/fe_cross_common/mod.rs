@@ -58,3 +58,129 @@ pub fn hertz_force_fixed_base_n(
     }
     f
 }
+
+/// One solver process at a time in a test binary (2-core machine).
+#[allow(dead_code)]
+pub static SOLVER: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The load control of the reference jobs: force target 5 kN (never
+/// reached, the depth `depth_max_m` ends them), `n_steps` planned steps.
+#[allow(dead_code)]
+pub fn control(depth_max_m: f64, n_steps: usize) -> tribo::fe::job::Control {
+    tribo::fe::job::Control {
+        force_target_n: 5000.0,
+        depth_max_m,
+        n_steps,
+        penalty_factor: 10.0,
+        newton_rtol: 1e-6,
+        max_newton_its: 30,
+        max_cutbacks: 6,
+    }
+}
+
+/// A job from its parts.
+#[allow(dead_code)]
+pub fn job_input(
+    material: tribo::fe::job::Material,
+    mesh: tribo::fe::job::MeshSpec,
+    control: tribo::fe::job::Control,
+    hf: tribo::fe::job::HeightField,
+    label: &str,
+) -> tribo::fe::backend::JobInput {
+    tribo::fe::backend::JobInput {
+        material,
+        mesh,
+        control,
+        height_field: hf,
+        label: label.into(),
+    }
+}
+
+/// A block as deep as it is half wide (`half_width_m`), graded from
+/// `h0_m` at the contact with `grading` up to `h_max_m` (m).
+#[allow(dead_code)]
+pub fn cube_block(
+    half_width_m: f64,
+    h0_m: f64,
+    grading: f64,
+    h_max_m: f64,
+) -> tribo::fe::job::MeshSpec {
+    tribo::fe::job::MeshSpec {
+        half_width_m,
+        depth_m: half_width_m,
+        h_fine_m: h0_m,
+        grading,
+        h_max_m,
+    }
+}
+
+/// Runs `j` with `backend` in a fresh temp folder named `<prefix><label>-…`
+/// (holding [`SOLVER`]) and prints its size, timings and steps. Panics if
+/// the job does not run.
+#[allow(dead_code)]
+pub fn run_logged(
+    backend: &dyn tribo::fe::backend::Backend,
+    j: &tribo::fe::backend::JobInput,
+    prefix: &str,
+) -> tribo::fe::backend::JobOutput {
+    let _guard = SOLVER.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("{prefix}{}-", j.label))
+        .tempdir()
+        .unwrap();
+    let out = tribo::fe::backend::run_job_blocking(backend, j, dir.path())
+        .unwrap_or_else(|e| panic!("job {} did not run: {e}", j.label));
+    eprintln!(
+        "{}: {} DOFs, {} steps, wall {:.1} s, cpu {:.1} s, timings {}",
+        j.label,
+        out.dofs,
+        out.steps.len(),
+        out.solver_wall_s,
+        out.solver_cpu_s,
+        out.timings
+    );
+    for s in &out.steps {
+        eprintln!(
+            "  d = {:.5} mm  F = {:9.3} N  A = {:.5} mm²  its {}  cuts {}",
+            s.depth_m * 1e3,
+            s.force_n,
+            s.area_m2 * 1e6,
+            s.newton_its,
+            s.cutbacks
+        );
+    }
+    out
+}
+
+/// Asserts that a copper (σ0 = 314 MPa) sphere job of radius `r_m`
+/// completed with a monotone force curve and a mean pressure F/(2πRd) of
+/// 2.6–3.6 σ0 (Tabor's fully plastic band) at d ≥ 0.05 R.
+#[allow(dead_code)]
+pub fn assert_copper_in_tabor_band(cu: &tribo::fe::backend::JobOutput, r_m: f64) {
+    assert!(
+        matches!(cu.status, tribo::fe::backend::JobStatus::Completed { .. }),
+        "{:?}",
+        cu.status
+    );
+    let mut last_f = 0.0;
+    for s in &cu.steps {
+        assert!(
+            s.force_n > last_f,
+            "force not increasing at d = {}",
+            s.depth_m
+        );
+        last_f = s.force_n;
+        let ratio = tribo::fe::sphere::tabor_pressure_ratio(s.force_n, r_m, s.depth_m, 314e6);
+        eprintln!(
+            "copper: d/R = {:.3}, F/(2πRd σ0) = {ratio:.3}",
+            s.depth_m / r_m
+        );
+        if s.depth_m >= 0.05 * r_m - 1e-12 {
+            assert!(
+                (2.6..=3.6).contains(&ratio),
+                "F/(2πRd σ0) = {ratio} at d = {}",
+                s.depth_m
+            );
+        }
+    }
+}

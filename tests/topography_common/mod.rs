@@ -7,65 +7,13 @@ use rand_chacha::ChaCha8Rng;
 use tribo::topography::TrackSample;
 
 /// Vertices of an icosphere of radius `r_m` (icosahedron subdivided
-/// `level` times, midpoints projected onto the sphere). Duplicates are left
-/// in (the hull builder removes them).
+/// `level` times, midpoints projected onto the sphere), three a facet in
+/// facet order (from `tribo::particle::shapes::icosphere`). Duplicates are
+/// left in (the hull builder removes them).
 pub fn icosphere(r_m: f64, level: u32) -> Vec<Point3<f64>> {
-    let p = (1.0 + 5f64.sqrt()) / 2.0;
-    let v: Vec<Vector3<f64>> = [
-        (-1.0, p, 0.0),
-        (1.0, p, 0.0),
-        (-1.0, -p, 0.0),
-        (1.0, -p, 0.0),
-        (0.0, -1.0, p),
-        (0.0, 1.0, p),
-        (0.0, -1.0, -p),
-        (0.0, 1.0, -p),
-        (p, 0.0, -1.0),
-        (p, 0.0, 1.0),
-        (-p, 0.0, -1.0),
-        (-p, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vector3::new(x, y, z).normalize())
-    .collect();
-    let f: [[usize; 3]; 20] = [
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    let mut tris: Vec<[Vector3<f64>; 3]> = f.iter().map(|t| [v[t[0]], v[t[1]], v[t[2]]]).collect();
-    for _ in 0..level {
-        let mut next = Vec::with_capacity(tris.len() * 4);
-        for [a, b, c] in tris {
-            let ab = (a + b).normalize();
-            let bc = (b + c).normalize();
-            let ca = (c + a).normalize();
-            next.push([a, ab, ca]);
-            next.push([b, bc, ab]);
-            next.push([c, ca, bc]);
-            next.push([ab, bc, ca]);
-        }
-        tris = next;
-    }
-    tris.iter()
-        .flat_map(|t| t.iter().map(|v| Point3::from(v * r_m)))
+    let (v, t) = tribo::particle::shapes::icosphere(r_m, level);
+    t.iter()
+        .flat_map(|f| f.iter().map(|&i| v[i as usize]))
         .collect()
 }
 

@@ -28,13 +28,13 @@
 //! gives the same numbers) but was slower on this 2-core machine, so the
 //! backend runs one serial process per job; parallelism is several jobs.
 
+pub use super::contact_square_mm;
 use super::freefem::{heightfield_text_mm, FreeFem};
 use super::{
-    parse_steps_csv, validate_job, Backend, BackendError, JobInput, JobOutput, JobStatus,
-    StopReason, STATUS_FILE, STEPS_FILE,
+    deck_num as num, gmsh_version_from, law_params_mpa, prepare_job_dir, read_job_output,
+    render_template as render, set_solver_env, write_job_file, Backend, BackendError, JobInput,
+    JobOutput, STATUS_FILE, STEPS_FILE,
 };
-use crate::fe::job::Material;
-use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -81,69 +81,6 @@ impl Default for Dolfinx {
             openblas_dir: ob.is_dir().then_some(ob),
         }
     }
-}
-
-/// The status file written by the deck (see templates/README.md).
-#[derive(Debug, Deserialize)]
-struct DeckStatus {
-    status: String,
-    reason: String,
-    dofs: usize,
-    wall_s: f64,
-    cpu_s: f64,
-    #[serde(flatten)]
-    rest: BTreeMap<String, serde_json::Value>,
-}
-
-/// Formats a number as a Python literal that round-trips exactly
-/// (shortest exponent form, e.g. `1.1e5`), as the FreeFEM backend does.
-fn num(v: f64) -> String {
-    format!("{v:e}")
-}
-
-/// Deck law code and parameters (MPa): `(law, sigma0_or_A, B, n)`;
-/// law 0 elastic, 1 perfectly plastic, 2 Johnson–Cook (same codes as the
-/// FreeFEM deck).
-fn law_params_mpa(m: &Material) -> (u8, f64, f64, f64) {
-    match *m {
-        Material::Elastic { .. } => (0, 0.0, 0.0, 1.0),
-        Material::PerfectPlastic { sigma0_pa, .. } => (1, sigma0_pa * 1e-6, 0.0, 1.0),
-        Material::JohnsonCook { a_pa, b_pa, n, .. } => (2, a_pa * 1e-6, b_pa * 1e-6, n),
-    }
-}
-
-/// Half-width C (mm) of the contact square on the top face and whether
-/// the top is split (`|x|, |y| ≤ C` is block.geo's physical surface 2).
-/// Must equal what `FreeFem::render_geo` writes into `block.geo`: the
-/// square covers the height field, clipped to the block (checked by a
-/// test against the rendered geometry).
-pub fn contact_square_mm(job: &JobInput) -> (f64, bool) {
-    let hf = &job.height_field;
-    let x1 = hf.x0_m + (hf.nx - 1) as f64 * hf.dx_m;
-    let y1 = hf.y0_m + (hf.ny - 1) as f64 * hf.dy_m;
-    let c = hf.x0_m.abs().max(x1.abs()).max(hf.y0_m.abs()).max(y1.abs());
-    let c_mm = c.min(job.mesh.half_width_m) * 1e3;
-    (c_mm, c_mm < 0.98 * job.mesh.half_width_m * 1e3)
-}
-
-/// Renders a tera template from `ctx`, with tera's causes in the message.
-fn render(name: &str, template: &str, ctx: &serde_json::Value) -> Result<String, BackendError> {
-    let context = tera::Context::from_serialize(ctx).map_err(|e| BackendError::Template {
-        name: name.into(),
-        message: e.to_string(),
-    })?;
-    tera::Tera::one_off(template, &context, false).map_err(|e| {
-        let mut message = e.to_string();
-        let mut src = std::error::Error::source(&e);
-        while let Some(s) = src {
-            message.push_str(&format!(": {s}"));
-            src = s.source();
-        }
-        BackendError::Template {
-            name: name.into(),
-            message,
-        }
-    })
 }
 
 impl Dolfinx {
@@ -196,25 +133,8 @@ impl Dolfinx {
         .render_geo(job)
     }
 
-    fn write(dir: &Path, name: &str, text: &str) -> Result<(), BackendError> {
-        let p = dir.join(name);
-        crate::util::atomic_write(&p, text.as_bytes())
-            .map_err(|e| BackendError::io("cannot write", &p, e))
-    }
-
     fn solver_env(&self, cmd: &mut Command) {
-        cmd.env("OPENBLAS_NUM_THREADS", "1");
-        cmd.env("OMP_NUM_THREADS", "1");
-        if let Some(dir) = &self.openblas_dir {
-            let mut lp = dir.as_os_str().to_owned();
-            if let Some(old) = std::env::var_os("LD_LIBRARY_PATH") {
-                if !old.is_empty() {
-                    lp.push(":");
-                    lp.push(old);
-                }
-            }
-            cmd.env("LD_LIBRARY_PATH", lp);
-        }
+        set_solver_env(cmd, self.openblas_dir.as_deref());
     }
 
     fn run_probe(&self, mut cmd: Command) -> Result<std::process::Output, BackendError> {
@@ -335,18 +255,7 @@ impl Backend for Dolfinx {
         let mut g = Command::new(&self.gmsh_program);
         g.arg("--version");
         let gout = self.run_probe(g)?;
-        let gtext = format!(
-            "{}{}",
-            String::from_utf8_lossy(&gout.stdout),
-            String::from_utf8_lossy(&gout.stderr)
-        );
-        let gv = gtext.lines().next().unwrap_or("").trim().to_owned();
-        if !gout.status.success() || gv.is_empty() {
-            return Err(BackendError::ProgramFailed {
-                program: format!("{} --version", self.gmsh_program),
-                reason: format!("{}: {gtext}", gout.status),
-            });
-        }
+        let gv = gmsh_version_from(&self.gmsh_program, &gout)?;
         Ok(format!("dolfinx {dv}, meshio {mv}, gmsh {gv}"))
     }
 
@@ -361,22 +270,18 @@ impl Backend for Dolfinx {
     /// with gmsh and converts the mesh with meshio (both here, in this
     /// order: the conversion needs the mesh). Returns the solver command.
     fn write_job(&self, job: &JobInput, dir: &Path) -> Result<Vec<Command>, BackendError> {
-        validate_job(job)?;
-        std::fs::create_dir_all(dir).map_err(|e| BackendError::io("cannot create", dir, e))?;
-        // stale outputs of an earlier run must not be mistaken for new ones
-        for f in [STATUS_FILE, STEPS_FILE, MSH_FILE, XDMF_FILE, XDMF_H5_FILE] {
-            let p = dir.join(f);
-            if p.exists() {
-                std::fs::remove_file(&p).map_err(|e| BackendError::io("cannot remove", &p, e))?;
-            }
-        }
-        Self::write(dir, GEO_FILE, &self.render_geo(job)?)?;
-        Self::write(
+        prepare_job_dir(
+            job,
+            dir,
+            &[STATUS_FILE, STEPS_FILE, MSH_FILE, XDMF_FILE, XDMF_H5_FILE],
+        )?;
+        write_job_file(dir, GEO_FILE, &self.render_geo(job)?)?;
+        write_job_file(
             dir,
             HEIGHTFIELD_FILE,
             &heightfield_text_mm(&job.height_field),
         )?;
-        Self::write(dir, DECK_FILE, &self.render_deck(job)?)?;
+        write_job_file(dir, DECK_FILE, &self.render_deck(job)?)?;
         self.mesh_block(dir)?;
         self.convert_mesh(job, dir)?;
 
@@ -387,49 +292,14 @@ impl Backend for Dolfinx {
     }
 
     fn read_result(&self, dir: &Path) -> Result<JobOutput, BackendError> {
-        let sp = dir.join(STATUS_FILE);
-        let text = std::fs::read_to_string(&sp).map_err(|e| BackendError::BadOutput {
-            path: sp.clone(),
-            reason: format!(
-                "cannot read the status file ({e}): the solver did not finish; see run.log in {}",
-                dir.display()
-            ),
-        })?;
-        let st: DeckStatus = serde_json::from_str(&text).map_err(|e| BackendError::BadOutput {
-            path: sp.clone(),
-            reason: format!("not a valid deck status: {e}"),
-        })?;
-        let status = match (st.status.as_str(), st.reason.as_str()) {
-            ("completed", "force_target") => JobStatus::Completed {
-                reason: StopReason::ForceTarget,
-            },
-            ("completed", "depth_limit") => JobStatus::Completed {
-                reason: StopReason::DepthLimit,
-            },
-            ("failed", r) => JobStatus::Failed { reason: r.into() },
-            (s, r) => {
-                return Err(BackendError::BadOutput {
-                    path: sp,
-                    reason: format!("unknown status {s:?} with reason {r:?}"),
-                })
-            }
-        };
-        let steps = parse_steps_csv(&dir.join(STEPS_FILE))?;
-        Ok(JobOutput {
-            steps,
-            status,
-            dofs: st.dofs,
-            solver_wall_s: st.wall_s,
-            solver_cpu_s: st.cpu_s,
-            timings: serde_json::Value::Object(st.rest.into_iter().collect()),
-        })
+        read_job_output(dir)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fe::job::{Control, HeightField, MeshSpec};
+    use crate::fe::job::{Control, HeightField, Material, MeshSpec};
 
     fn job() -> JobInput {
         JobInput {

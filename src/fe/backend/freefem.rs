@@ -12,11 +12,11 @@
 //! and after the commands ran: `block.msh`, `steps.csv`, `status.json`.
 
 use super::{
-    parse_steps_csv, validate_job, Backend, BackendError, JobInput, JobOutput, JobStatus,
-    StopReason, STATUS_FILE, STEPS_FILE,
+    contact_square_mm, deck_num as num, gmsh_version_from, law_params_mpa, prepare_job_dir,
+    read_job_output, render_template as render, set_solver_env, write_job_file, Backend,
+    BackendError, JobInput, JobOutput, STATUS_FILE, STEPS_FILE,
 };
-use crate::fe::job::{HeightField, Material};
-use serde::Deserialize;
+use crate::fe::job::HeightField;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -70,44 +70,6 @@ impl Default for FreeFem {
     }
 }
 
-/// The status file written by the deck (see templates/README.md).
-#[derive(Debug, Deserialize)]
-struct DeckStatus {
-    status: String,
-    reason: String,
-    dofs: usize,
-    wall_s: f64,
-    cpu_s: f64,
-    #[serde(flatten)]
-    rest: BTreeMap<String, serde_json::Value>,
-}
-
-/// Formats a number so that both FreeFEM and gmsh parse it exactly
-/// (shortest round-trip exponent form, e.g. `1.1e5`).
-fn num(v: f64) -> String {
-    format!("{v:e}")
-}
-
-/// Renders a tera template from `ctx`.
-fn render(name: &str, template: &str, ctx: &serde_json::Value) -> Result<String, BackendError> {
-    let context = tera::Context::from_serialize(ctx).map_err(|e| BackendError::Template {
-        name: name.into(),
-        message: e.to_string(),
-    })?;
-    tera::Tera::one_off(template, &context, false).map_err(|e| {
-        let mut message = e.to_string();
-        let mut src = std::error::Error::source(&e);
-        while let Some(s) = src {
-            message.push_str(&format!(": {s}"));
-            src = s.source();
-        }
-        BackendError::Template {
-            name: name.into(),
-            message,
-        }
-    })
-}
-
 /// The height field as the deck reads it: a line `nx ny x0 y0 dx dy` (mm)
 /// followed by the `nx·ny` heights (mm), one a line, row-major with x
 /// fastest. Misses ([`HeightField::MISS_M`]) become 1000 mm.
@@ -134,32 +96,12 @@ pub fn heightfield_text_mm(hf: &HeightField) -> String {
     s
 }
 
-/// Deck law code and parameters (MPa): `(law, sigma0_or_A, B, n)`;
-/// law 0 elastic, 1 perfectly plastic, 2 Johnson–Cook.
-fn law_params_mpa(m: &Material) -> (u8, f64, f64, f64) {
-    match *m {
-        Material::Elastic { .. } => (0, 0.0, 0.0, 1.0),
-        Material::PerfectPlastic { sigma0_pa, .. } => (1, sigma0_pa * 1e-6, 0.0, 1.0),
-        Material::JohnsonCook { a_pa, b_pa, n, .. } => (2, a_pa * 1e-6, b_pa * 1e-6, n),
-    }
-}
-
 impl FreeFem {
-    /// Half-width (mm) of the square on the top face where contact is
-    /// evaluated: covers the height field, clipped to the block.
-    fn contact_half_width_mm(job: &JobInput) -> f64 {
-        let hf = &job.height_field;
-        let x1 = hf.x0_m + (hf.nx - 1) as f64 * hf.dx_m;
-        let y1 = hf.y0_m + (hf.ny - 1) as f64 * hf.dy_m;
-        let c = hf.x0_m.abs().max(x1.abs()).max(hf.y0_m.abs()).max(y1.abs());
-        c.min(job.mesh.half_width_m) * 1e3
-    }
-
     /// Renders the geometry of `job` (text of `block.geo`).
     pub fn render_geo(&self, job: &JobInput) -> Result<String, BackendError> {
         let m = &job.mesh;
         let l_mm = m.half_width_m * 1e3;
-        let c_mm = Self::contact_half_width_mm(job);
+        let (c_mm, _) = contact_square_mm(job);
         let h0 = m.h_fine_m * 1e3;
         let hmax = m.h_max_m * 1e3;
         // a ramp length for grading 0 (uniform h0) that Threshold accepts
@@ -206,12 +148,6 @@ impl FreeFem {
         render(DECK_TEMPLATE_NAME, DECK_TEMPLATE, &ctx)
     }
 
-    fn write(dir: &Path, name: &str, text: &str) -> Result<(), BackendError> {
-        let p = dir.join(name);
-        crate::util::atomic_write(&p, text.as_bytes())
-            .map_err(|e| BackendError::io("cannot write", &p, e))
-    }
-
     fn probe(&self, program: &str, args: &[&str]) -> Result<std::process::Output, BackendError> {
         let mut cmd = Command::new(program);
         cmd.args(args);
@@ -225,18 +161,7 @@ impl FreeFem {
 
     fn solver_env(&self, cmd: &mut Command) {
         cmd.env("FF_LOADPATH", &self.ff_loadpath);
-        cmd.env("OPENBLAS_NUM_THREADS", "1");
-        cmd.env("OMP_NUM_THREADS", "1");
-        if let Some(dir) = &self.openblas_dir {
-            let mut lp = dir.as_os_str().to_owned();
-            if let Some(old) = std::env::var_os("LD_LIBRARY_PATH") {
-                if !old.is_empty() {
-                    lp.push(":");
-                    lp.push(old);
-                }
-            }
-            cmd.env("LD_LIBRARY_PATH", lp);
-        }
+        set_solver_env(cmd, self.openblas_dir.as_deref());
     }
 }
 
@@ -267,18 +192,7 @@ impl Backend for FreeFem {
                 ),
             })?;
         let g = self.probe(&self.gmsh_program, &["--version"])?;
-        let gtext = format!(
-            "{}{}",
-            String::from_utf8_lossy(&g.stdout),
-            String::from_utf8_lossy(&g.stderr)
-        );
-        let gv = gtext.lines().next().unwrap_or("").trim().to_owned();
-        if !g.status.success() || gv.is_empty() {
-            return Err(BackendError::ProgramFailed {
-                program: format!("{} --version", self.gmsh_program),
-                reason: format!("{}: {gtext}", g.status),
-            });
-        }
+        let gv = gmsh_version_from(&self.gmsh_program, &g)?;
         Ok(format!("FreeFem++ {ff} (banner), gmsh {gv}"))
     }
 
@@ -290,22 +204,14 @@ impl Backend for FreeFem {
     }
 
     fn write_job(&self, job: &JobInput, dir: &Path) -> Result<Vec<Command>, BackendError> {
-        validate_job(job)?;
-        std::fs::create_dir_all(dir).map_err(|e| BackendError::io("cannot create", dir, e))?;
-        // stale outputs of an earlier run must not be mistaken for new ones
-        for f in [STATUS_FILE, STEPS_FILE, MESH_FILE] {
-            let p = dir.join(f);
-            if p.exists() {
-                std::fs::remove_file(&p).map_err(|e| BackendError::io("cannot remove", &p, e))?;
-            }
-        }
-        Self::write(dir, GEO_FILE, &self.render_geo(job)?)?;
-        Self::write(
+        prepare_job_dir(job, dir, &[STATUS_FILE, STEPS_FILE, MESH_FILE])?;
+        write_job_file(dir, GEO_FILE, &self.render_geo(job)?)?;
+        write_job_file(
             dir,
             HEIGHTFIELD_FILE,
             &heightfield_text_mm(&job.height_field),
         )?;
-        Self::write(dir, DECK_FILE, &self.render_deck(job)?)?;
+        write_job_file(dir, DECK_FILE, &self.render_deck(job)?)?;
 
         let mut mesh = Command::new(&self.gmsh_program);
         mesh.args(["-3", "-format", "msh22", GEO_FILE, "-o", MESH_FILE])
@@ -319,53 +225,14 @@ impl Backend for FreeFem {
     }
 
     fn read_result(&self, dir: &Path) -> Result<JobOutput, BackendError> {
-        let sp = dir.join(STATUS_FILE);
-        let text = std::fs::read_to_string(&sp).map_err(|e| BackendError::BadOutput {
-            path: sp.clone(),
-            reason: format!(
-                "cannot read the status file ({e}): the solver did not finish; see run.log in {}",
-                dir.display()
-            ),
-        })?;
-        let st: DeckStatus = serde_json::from_str(&text).map_err(|e| BackendError::BadOutput {
-            path: sp.clone(),
-            reason: format!("not a valid deck status: {e}"),
-        })?;
-        let status = match (st.status.as_str(), st.reason.as_str()) {
-            ("completed", "force_target") => JobStatus::Completed {
-                reason: StopReason::ForceTarget,
-            },
-            ("completed", "depth_limit") => JobStatus::Completed {
-                reason: StopReason::DepthLimit,
-            },
-            ("failed", r) => JobStatus::Failed { reason: r.into() },
-            (s, r) => {
-                return Err(BackendError::BadOutput {
-                    path: sp,
-                    reason: format!("unknown status {s:?} with reason {r:?}"),
-                })
-            }
-        };
-        let steps = parse_steps_csv(&dir.join(STEPS_FILE))?;
-        let mut timings = serde_json::Map::new();
-        for (k, v) in st.rest {
-            timings.insert(k, v);
-        }
-        Ok(JobOutput {
-            steps,
-            status,
-            dofs: st.dofs,
-            solver_wall_s: st.wall_s,
-            solver_cpu_s: st.cpu_s,
-            timings: serde_json::Value::Object(timings),
-        })
+        read_job_output(dir)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fe::job::{Control, MeshSpec};
+    use crate::fe::job::{Control, Material, MeshSpec};
 
     fn job() -> JobInput {
         JobInput {

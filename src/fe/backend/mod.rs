@@ -353,3 +353,175 @@ pub fn validate_job(job: &JobInput) -> Result<(), BackendError> {
     }
     Ok(())
 }
+
+/// The status file written by either deck (see templates/README.md).
+#[derive(Debug, Deserialize)]
+struct DeckStatus {
+    status: String,
+    reason: String,
+    dofs: usize,
+    wall_s: f64,
+    cpu_s: f64,
+    #[serde(flatten)]
+    rest: BTreeMap<String, serde_json::Value>,
+}
+
+/// Reads a finished job folder `dir`: [`STATUS_FILE`] (a missing one means
+/// the solver did not finish) and [`STEPS_FILE`], into a [`JobOutput`].
+/// The status file's keys other than the common ones become
+/// [`JobOutput::timings`]. Shared by every backend (same output contract).
+pub fn read_job_output(dir: &Path) -> Result<JobOutput, BackendError> {
+    let sp = dir.join(STATUS_FILE);
+    let text = std::fs::read_to_string(&sp).map_err(|e| BackendError::BadOutput {
+        path: sp.clone(),
+        reason: format!(
+            "cannot read the status file ({e}): the solver did not finish; see run.log in {}",
+            dir.display()
+        ),
+    })?;
+    let st: DeckStatus = serde_json::from_str(&text).map_err(|e| BackendError::BadOutput {
+        path: sp.clone(),
+        reason: format!("not a valid deck status: {e}"),
+    })?;
+    let status = match (st.status.as_str(), st.reason.as_str()) {
+        ("completed", "force_target") => JobStatus::Completed {
+            reason: StopReason::ForceTarget,
+        },
+        ("completed", "depth_limit") => JobStatus::Completed {
+            reason: StopReason::DepthLimit,
+        },
+        ("failed", r) => JobStatus::Failed { reason: r.into() },
+        (s, r) => {
+            return Err(BackendError::BadOutput {
+                path: sp,
+                reason: format!("unknown status {s:?} with reason {r:?}"),
+            })
+        }
+    };
+    let steps = parse_steps_csv(&dir.join(STEPS_FILE))?;
+    Ok(JobOutput {
+        steps,
+        status,
+        dofs: st.dofs,
+        solver_wall_s: st.wall_s,
+        solver_cpu_s: st.cpu_s,
+        timings: serde_json::Value::Object(st.rest.into_iter().collect()),
+    })
+}
+
+/// Formats a number so that FreeFEM, gmsh and Python all parse it exactly
+/// (shortest round-trip exponent form, e.g. `1.1e5`).
+pub fn deck_num(v: f64) -> String {
+    format!("{v:e}")
+}
+
+/// Deck law code and parameters (MPa): `(law, sigma0_or_A, B, n)`;
+/// law 0 elastic, 1 perfectly plastic, 2 Johnson–Cook (the same codes in
+/// every deck).
+pub fn law_params_mpa(m: &Material) -> (u8, f64, f64, f64) {
+    match *m {
+        Material::Elastic { .. } => (0, 0.0, 0.0, 1.0),
+        Material::PerfectPlastic { sigma0_pa, .. } => (1, sigma0_pa * 1e-6, 0.0, 1.0),
+        Material::JohnsonCook { a_pa, b_pa, n, .. } => (2, a_pa * 1e-6, b_pa * 1e-6, n),
+    }
+}
+
+/// Half-width C (mm) of the contact square on the top face and whether
+/// the top is split (`|x|, |y| ≤ C` is block.geo's physical surface 2):
+/// the square covers the height field, clipped to the block.
+pub fn contact_square_mm(job: &JobInput) -> (f64, bool) {
+    let hf = &job.height_field;
+    let x1 = hf.x0_m + (hf.nx - 1) as f64 * hf.dx_m;
+    let y1 = hf.y0_m + (hf.ny - 1) as f64 * hf.dy_m;
+    let c = hf.x0_m.abs().max(x1.abs()).max(hf.y0_m.abs()).max(y1.abs());
+    let c_mm = c.min(job.mesh.half_width_m) * 1e3;
+    (c_mm, c_mm < 0.98 * job.mesh.half_width_m * 1e3)
+}
+
+/// Renders the tera template `template` (named `name` in errors) from
+/// `ctx`, with tera's chain of causes in the message.
+pub fn render_template(
+    name: &str,
+    template: &str,
+    ctx: &serde_json::Value,
+) -> Result<String, BackendError> {
+    let context = tera::Context::from_serialize(ctx).map_err(|e| BackendError::Template {
+        name: name.into(),
+        message: e.to_string(),
+    })?;
+    tera::Tera::one_off(template, &context, false).map_err(|e| {
+        let mut message = e.to_string();
+        let mut src = std::error::Error::source(&e);
+        while let Some(s) = src {
+            message.push_str(&format!(": {s}"));
+            src = s.source();
+        }
+        BackendError::Template {
+            name: name.into(),
+            message,
+        }
+    })
+}
+
+/// Validates `job`, creates the job folder `dir` if missing and removes
+/// the `stale` outputs of an earlier run in it (so they cannot be taken
+/// for new ones). The first step of every backend's `write_job`.
+pub fn prepare_job_dir(job: &JobInput, dir: &Path, stale: &[&str]) -> Result<(), BackendError> {
+    validate_job(job)?;
+    std::fs::create_dir_all(dir).map_err(|e| BackendError::io("cannot create", dir, e))?;
+    for f in stale {
+        let p = dir.join(f);
+        if p.exists() {
+            std::fs::remove_file(&p).map_err(|e| BackendError::io("cannot remove", &p, e))?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes `text` atomically to `dir/name` (a job folder file).
+pub fn write_job_file(dir: &Path, name: &str, text: &str) -> Result<(), BackendError> {
+    let p = dir.join(name);
+    crate::util::atomic_write(&p, text.as_bytes())
+        .map_err(|e| BackendError::io("cannot write", &p, e))
+}
+
+/// Sets the environment every solver process runs with: one BLAS/OpenMP
+/// thread (parallelism is several jobs) and, if given, the OpenBLAS folder
+/// `openblas_dir` first on `LD_LIBRARY_PATH` (the reference BLAS makes
+/// MUMPS 2–5× slower).
+pub fn set_solver_env(cmd: &mut Command, openblas_dir: Option<&Path>) {
+    cmd.env("OPENBLAS_NUM_THREADS", "1");
+    cmd.env("OMP_NUM_THREADS", "1");
+    if let Some(dir) = openblas_dir {
+        let mut lp = dir.as_os_str().to_owned();
+        if let Some(old) = std::env::var_os("LD_LIBRARY_PATH") {
+            if !old.is_empty() {
+                lp.push(":");
+                lp.push(old);
+            }
+        }
+        cmd.env("LD_LIBRARY_PATH", lp);
+    }
+}
+
+/// The gmsh version from the output `out` of `gmsh_program --version`
+/// (first line of stdout + stderr); an unsuccessful run or an empty banner
+/// is [`BackendError::ProgramFailed`].
+pub fn gmsh_version_from(
+    gmsh_program: &str,
+    out: &std::process::Output,
+) -> Result<String, BackendError> {
+    let gtext = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let gv = gtext.lines().next().unwrap_or("").trim().to_owned();
+    if !out.status.success() || gv.is_empty() {
+        return Err(BackendError::ProgramFailed {
+            program: format!("{gmsh_program} --version"),
+            reason: format!("{}: {gtext}", out.status),
+        });
+    }
+    Ok(gv)
+}
