@@ -9,7 +9,10 @@
 
 mod fe_cross_common;
 
-use fe_cross_common::{assert_copper_in_tabor_band, control, cube_block, job_input, run_logged};
+use fe_cross_common::{
+    assert_copper_in_tabor_band, assert_force_increasing, control, cube_block, job_input,
+    run_logged,
+};
 use tribo::fe::backend::freefem::FreeFem;
 use tribo::fe::backend::{Backend, JobOutput, JobStatus, StopReason};
 use tribo::fe::job::{Control, HeightField, Material, MeshSpec};
@@ -142,15 +145,8 @@ fn flat_punch_finishes_with_a_monotone_curve() {
         "the punch job must not fail"
     );
     assert!(out.steps.len() >= 5, "{} steps", out.steps.len());
-    let mut last_f = 0.0;
-    for s in &out.steps {
-        assert!(
-            s.force_n > last_f,
-            "force not increasing at d = {}",
-            s.depth_m
-        );
-        last_f = s.force_n;
-    }
+    assert_force_increasing(&out.steps);
+    let last_f = out.steps.last().unwrap().force_n;
     // the face is pressed: most of it in contact (the P2 surface cannot
     // follow the edge kink within one element, so not all of it)
     let a_last = out.steps.last().unwrap().area_m2;

@@ -119,6 +119,22 @@ pub struct HeightField {
 impl HeightField {
     /// Value stored where a ray misses the particle: 1 m, far above any gap.
     pub const MISS_M: f64 = 1.0;
+
+    /// A square `n`×`n` grid centred on the origin, spanning
+    /// `[-half_width_m, half_width_m]²` (spacing `2·half_width_m/(n−1)` m),
+    /// holding `height_m` (row-major, x fastest; `n ≥ 2`).
+    pub fn centred_square(half_width_m: f64, n: usize, height_m: Vec<f64>) -> Self {
+        let d = 2.0 * half_width_m / (n - 1) as f64;
+        HeightField {
+            nx: n,
+            ny: n,
+            x0_m: -half_width_m,
+            y0_m: -half_width_m,
+            dx_m: d,
+            dy_m: d,
+            height_m,
+        }
+    }
 }
 
 /// Geometry and grading of the deformable block's mesh. The block occupies

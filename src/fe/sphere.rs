@@ -53,15 +53,7 @@ fn grid_field(half_width_m: f64, n: usize, f: impl Fn(f64, f64) -> f64) -> Heigh
             height_m.push(f(x, y));
         }
     }
-    HeightField {
-        nx: n,
-        ny: n,
-        x0_m: -half_width_m,
-        y0_m: -half_width_m,
-        dx_m: d,
-        dy_m: d,
-        height_m,
-    }
+    HeightField::centred_square(half_width_m, n, height_m)
 }
 
 /// Plane-strain modulus `E* = E/(1 − ν²)` of an elastic block against a

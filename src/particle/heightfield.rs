@@ -64,13 +64,5 @@ pub fn lower_surface_height_field(
             height_m.push(h);
         }
     }
-    HeightField {
-        nx: n,
-        ny: n,
-        x0_m: -half_width_m,
-        y0_m: -half_width_m,
-        dx_m: d,
-        dy_m: d,
-        height_m,
-    }
+    HeightField::centred_square(half_width_m, n, height_m)
 }

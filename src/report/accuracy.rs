@@ -395,18 +395,7 @@ pub fn orientation_rows(
     let mut rows = Vec::new();
     for &k in extra_pairs {
         let t0 = std::time::Instant::now();
-        let set = crate::particle::support::support_orientations(particle, k);
-        let o: Vec<_> = set
-            .orientations
-            .iter()
-            .map(|s| {
-                let kind = serde_json::to_value(s.kind)
-                    .ok()
-                    .and_then(|v| v.as_str().map(str::to_owned))
-                    .unwrap_or_else(|| "extra".into());
-                (s.r_body, kind, s.h_p_m)
-            })
-            .collect();
+        let o = an::support_orientation_list(particle, k);
         let supports = an::mesh_supports(&particle.vertices_body_m, &o);
         let lib = an::library(
             &supports,

@@ -160,13 +160,31 @@ pub fn incomplete_beta(x: f64, a: f64, b: f64) -> f64 {
     }
 }
 
+/// Smallest magnitude Lentz's method lets a partial denominator take.
+const LENTZ_TINY: f64 = 1e-300;
+
+/// One step of the modified Lentz method with partial numerator `num`:
+/// updates the running ratios `c`, `d` (kept away from 0) and returns the
+/// factor `c·d` the continued fraction is multiplied by.
+fn lentz_step(num: f64, c: &mut f64, d: &mut f64) -> f64 {
+    *d = 1.0 + num * *d;
+    if d.abs() < LENTZ_TINY {
+        *d = LENTZ_TINY;
+    }
+    *c = 1.0 + num / *c;
+    if c.abs() < LENTZ_TINY {
+        *c = LENTZ_TINY;
+    }
+    *d = 1.0 / *d;
+    *d * *c
+}
+
 /// Continued fraction of the incomplete beta function (modified Lentz).
 fn beta_continued_fraction(x: f64, a: f64, b: f64) -> f64 {
-    const TINY: f64 = 1e-300;
     let mut c = 1.0;
     let mut d = 1.0 - (a + b) * x / (a + 1.0);
-    if d.abs() < TINY {
-        d = TINY;
+    if d.abs() < LENTZ_TINY {
+        d = LENTZ_TINY;
     }
     d = 1.0 / d;
     let mut f = d;
@@ -174,28 +192,10 @@ fn beta_continued_fraction(x: f64, a: f64, b: f64) -> f64 {
         let m = m as f64;
         // Even step.
         let num = m * (b - m) * x / ((a + 2.0 * m - 1.0) * (a + 2.0 * m));
-        d = 1.0 + num * d;
-        if d.abs() < TINY {
-            d = TINY;
-        }
-        c = 1.0 + num / c;
-        if c.abs() < TINY {
-            c = TINY;
-        }
-        d = 1.0 / d;
-        f *= d * c;
+        f *= lentz_step(num, &mut c, &mut d);
         // Odd step.
         let num = -(a + m) * (a + b + m) * x / ((a + 2.0 * m) * (a + 2.0 * m + 1.0));
-        d = 1.0 + num * d;
-        if d.abs() < TINY {
-            d = TINY;
-        }
-        c = 1.0 + num / c;
-        if c.abs() < TINY {
-            c = TINY;
-        }
-        d = 1.0 / d;
-        let delta = d * c;
+        let delta = lentz_step(num, &mut c, &mut d);
         f *= delta;
         if (delta - 1.0).abs() < 1e-15 {
             break;

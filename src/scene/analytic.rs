@@ -118,6 +118,26 @@ pub fn face_radius_m(vertices_body_m: &[Point3<f64>], d: &Vector3<f64>) -> f64 {
     }
 }
 
+/// The support orientations of `particle` (SPEC's support set with
+/// `extra_pairs` extra ± pairs) as `(r in the body frame, kind name, h_p in m)`,
+/// the input of [`mesh_supports`]. A kind without a string name is `"extra"`.
+pub fn support_orientation_list(
+    particle: &crate::particle::Particle,
+    extra_pairs: usize,
+) -> Vec<(Vector3<f64>, String, f64)> {
+    crate::particle::support::support_orientations(particle, extra_pairs)
+        .orientations
+        .iter()
+        .map(|s| {
+            let kind = serde_json::to_value(s.kind)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_else(|| "extra".into());
+            (s.r_body, kind, s.h_p_m)
+        })
+        .collect()
+}
+
 /// Supports of a mesh particle: for each (r, kind, h_p) the radii of the
 /// faces along −r and +r from [`face_radius_m`].
 pub fn mesh_supports(

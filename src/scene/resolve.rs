@@ -413,19 +413,7 @@ pub fn analytic_library(
             )
         }
         _ => {
-            let set =
-                crate::particle::support::support_orientations(particle, scene.fe.extra_pairs);
-            let o: Vec<_> = set
-                .orientations
-                .iter()
-                .map(|s| {
-                    let kind = serde_json::to_value(s.kind)
-                        .ok()
-                        .and_then(|v| v.as_str().map(str::to_owned))
-                        .unwrap_or_else(|| "extra".into());
-                    (s.r_body, kind, s.h_p_m)
-                })
-                .collect();
+            let o = analytic::support_orientation_list(particle, scene.fe.extra_pairs);
             (
                 analytic::mesh_supports(&particle.vertices_body_m, &o),
                 format!(

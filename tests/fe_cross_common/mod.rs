@@ -152,6 +152,21 @@ pub fn run_logged(
     out
 }
 
+/// Asserts that the force of `steps` rises strictly from step to step
+/// (and the first is above 0).
+#[allow(dead_code)]
+pub fn assert_force_increasing(steps: &[StepRecord]) {
+    let mut last_f = 0.0;
+    for s in steps {
+        assert!(
+            s.force_n > last_f,
+            "force not increasing at d = {}",
+            s.depth_m
+        );
+        last_f = s.force_n;
+    }
+}
+
 /// Asserts that a copper (σ0 = 314 MPa) sphere job of radius `r_m`
 /// completed with a monotone force curve and a mean pressure F/(2πRd) of
 /// 2.6–3.6 σ0 (Tabor's fully plastic band) at d ≥ 0.05 R.
@@ -162,14 +177,8 @@ pub fn assert_copper_in_tabor_band(cu: &tribo::fe::backend::JobOutput, r_m: f64)
         "{:?}",
         cu.status
     );
-    let mut last_f = 0.0;
+    assert_force_increasing(&cu.steps);
     for s in &cu.steps {
-        assert!(
-            s.force_n > last_f,
-            "force not increasing at d = {}",
-            s.depth_m
-        );
-        last_f = s.force_n;
         let ratio = tribo::fe::sphere::tabor_pressure_ratio(s.force_n, r_m, s.depth_m, 314e6);
         eprintln!(
             "copper: d/R = {:.3}, F/(2πRd σ0) = {ratio:.3}",

@@ -35,6 +35,7 @@ use super::{
     render_template as render, set_solver_env, write_job_file, Backend, BackendError, JobInput,
     JobOutput, STATUS_FILE, STEPS_FILE,
 };
+pub use super::{GEO_FILE, HEIGHTFIELD_FILE};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -45,16 +46,12 @@ pub const DECK_TEMPLATE: &str = include_str!("../../../templates/dolfinx/indent.
 pub const DECK_TEMPLATE_NAME: &str = "dolfinx/indent.py";
 /// Rendered deck file name in the job folder.
 pub const DECK_FILE: &str = "indent.py";
-/// Rendered geometry file name in the job folder.
-pub const GEO_FILE: &str = "block.geo";
 /// Mesh written by gmsh.
 pub const MSH_FILE: &str = "block.msh";
 /// Mesh converted for dolfinx (its HDF5 companion is [`XDMF_H5_FILE`]).
 pub const XDMF_FILE: &str = "block.xdmf";
 /// HDF5 data of [`XDMF_FILE`].
 pub const XDMF_H5_FILE: &str = "block.h5";
-/// Height field file read by the deck (same format as FreeFEM's).
-pub const HEIGHTFIELD_FILE: &str = "heightfield.txt";
 
 /// Debian packages that provide what this backend runs.
 pub const INSTALL_HINT: &str = "apt-get install -y --no-install-recommends gmsh python3-dolfinx python3-meshio python3-h5py python3-dev libopenblas0-pthread";
@@ -74,11 +71,10 @@ pub struct Dolfinx {
 
 impl Default for Dolfinx {
     fn default() -> Self {
-        let ob = PathBuf::from("/usr/lib/x86_64-linux-gnu/openblas-pthread");
         Dolfinx {
             python_program: "/usr/bin/python3".into(),
             gmsh_program: "gmsh".into(),
-            openblas_dir: ob.is_dir().then_some(ob),
+            openblas_dir: super::default_openblas_dir(),
         }
     }
 }
@@ -299,38 +295,10 @@ impl Backend for Dolfinx {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fe::job::{Control, HeightField, Material, MeshSpec};
+    use crate::fe::job::Material;
 
     fn job() -> JobInput {
-        JobInput {
-            material: Material::copper(),
-            mesh: MeshSpec {
-                half_width_m: 3e-3,
-                depth_m: 2e-3,
-                h_fine_m: 3e-5,
-                grading: 0.3,
-                h_max_m: 6e-4,
-            },
-            control: Control {
-                force_target_n: 5000.0,
-                depth_max_m: 1e-4,
-                n_steps: 10,
-                penalty_factor: 10.0,
-                newton_rtol: 1e-6,
-                max_newton_its: 25,
-                max_cutbacks: 5,
-            },
-            height_field: HeightField {
-                nx: 3,
-                ny: 2,
-                x0_m: -1e-3,
-                y0_m: -1e-3,
-                dx_m: 1e-3,
-                dy_m: 2e-3,
-                height_m: vec![1e-4, 0.0, 2e-4, 3e-4, HeightField::MISS_M, 5e-4],
-            },
-            label: "unit \"quoted\"".into(),
-        }
+        super::super::unit_test_job(Material::copper(), 2e-3, "unit \"quoted\"")
     }
 
     #[test]

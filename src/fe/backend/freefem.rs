@@ -16,6 +16,7 @@ use super::{
     read_job_output, render_template as render, set_solver_env, write_job_file, Backend,
     BackendError, JobInput, JobOutput, STATUS_FILE, STEPS_FILE,
 };
+pub use super::{GEO_FILE, HEIGHTFIELD_FILE};
 use crate::fe::job::HeightField;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -32,12 +33,8 @@ pub const GEO_TEMPLATE_NAME: &str = "gmsh/block.geo";
 
 /// Rendered deck file name in the job folder.
 pub const DECK_FILE: &str = "indent.edp";
-/// Rendered geometry file name in the job folder.
-pub const GEO_FILE: &str = "block.geo";
 /// Mesh written by gmsh (format 2.2, read by `gmshload3`).
 pub const MESH_FILE: &str = "block.msh";
-/// Height field file read by the deck.
-pub const HEIGHTFIELD_FILE: &str = "heightfield.txt";
 
 /// Debian packages that provide the programs this backend runs.
 pub const INSTALL_HINT: &str =
@@ -60,12 +57,11 @@ pub struct FreeFem {
 
 impl Default for FreeFem {
     fn default() -> Self {
-        let ob = PathBuf::from("/usr/lib/x86_64-linux-gnu/openblas-pthread");
         FreeFem {
             freefem_program: "FreeFem++".into(),
             gmsh_program: "gmsh".into(),
             ff_loadpath: PathBuf::from("/usr/lib/freefem++"),
-            openblas_dir: ob.is_dir().then_some(ob),
+            openblas_dir: super::default_openblas_dir(),
         }
     }
 }
@@ -232,38 +228,10 @@ impl Backend for FreeFem {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fe::job::{Control, Material, MeshSpec};
+    use crate::fe::job::Material;
 
     fn job() -> JobInput {
-        JobInput {
-            material: Material::steel_16mncr5(),
-            mesh: MeshSpec {
-                half_width_m: 3e-3,
-                depth_m: 3e-3,
-                h_fine_m: 3e-5,
-                grading: 0.3,
-                h_max_m: 6e-4,
-            },
-            control: Control {
-                force_target_n: 5000.0,
-                depth_max_m: 1e-4,
-                n_steps: 10,
-                penalty_factor: 10.0,
-                newton_rtol: 1e-6,
-                max_newton_its: 25,
-                max_cutbacks: 5,
-            },
-            height_field: HeightField {
-                nx: 3,
-                ny: 2,
-                x0_m: -1e-3,
-                y0_m: -1e-3,
-                dx_m: 1e-3,
-                dy_m: 2e-3,
-                height_m: vec![1e-4, 0.0, 2e-4, 3e-4, HeightField::MISS_M, 5e-4],
-            },
-            label: "unit".into(),
-        }
+        super::super::unit_test_job(Material::steel_16mncr5(), 3e-3, "unit")
     }
 
     #[test]

@@ -26,6 +26,11 @@ use std::process::Command;
 pub const STEPS_FILE: &str = "steps.csv";
 /// Name of the final status JSON every backend's deck writes into the job folder.
 pub const STATUS_FILE: &str = "status.json";
+/// Rendered block geometry file name in the job folder (both backends
+/// mesh the same `templates/gmsh/block.geo`).
+pub const GEO_FILE: &str = "block.geo";
+/// Height field file read by every deck (mm, format in templates/README.md).
+pub const HEIGHTFIELD_FILE: &str = "heightfield.txt";
 /// Header line of [`STEPS_FILE`] (units in the column names).
 pub const STEPS_HEADER: &str = "step,d_mm,F_N,area_mm2,newton_its,cutbacks";
 
@@ -485,6 +490,13 @@ pub fn write_job_file(dir: &Path, name: &str, text: &str) -> Result<(), BackendE
         .map_err(|e| BackendError::io("cannot write", &p, e))
 }
 
+/// The OpenBLAS build put first on `LD_LIBRARY_PATH` by default
+/// (Debian's pthread build), if it is installed.
+pub fn default_openblas_dir() -> Option<PathBuf> {
+    let ob = PathBuf::from("/usr/lib/x86_64-linux-gnu/openblas-pthread");
+    ob.is_dir().then_some(ob)
+}
+
 /// Sets the environment every solver process runs with: one BLAS/OpenMP
 /// thread (parallelism is several jobs) and, if given, the OpenBLAS folder
 /// `openblas_dir` first on `LD_LIBRARY_PATH` (the reference BLAS makes
@@ -524,4 +536,40 @@ pub fn gmsh_version_from(
         });
     }
     Ok(gv)
+}
+
+/// The small job of the backends' unit tests: `material` on a block 3 mm
+/// half wide and `block_depth_m` deep, a 3×2 height field around the
+/// origin with one miss, 10 steps to 0.1 mm.
+#[cfg(test)]
+pub(crate) fn unit_test_job(material: Material, block_depth_m: f64, label: &str) -> JobInput {
+    JobInput {
+        material,
+        mesh: MeshSpec {
+            half_width_m: 3e-3,
+            depth_m: block_depth_m,
+            h_fine_m: 3e-5,
+            grading: 0.3,
+            h_max_m: 6e-4,
+        },
+        control: Control {
+            force_target_n: 5000.0,
+            depth_max_m: 1e-4,
+            n_steps: 10,
+            penalty_factor: 10.0,
+            newton_rtol: 1e-6,
+            max_newton_its: 25,
+            max_cutbacks: 5,
+        },
+        height_field: HeightField {
+            nx: 3,
+            ny: 2,
+            x0_m: -1e-3,
+            y0_m: -1e-3,
+            dx_m: 1e-3,
+            dy_m: 2e-3,
+            height_m: vec![1e-4, 0.0, 2e-4, 3e-4, HeightField::MISS_M, 5e-4],
+        },
+        label: label.into(),
+    }
 }
