@@ -7,8 +7,9 @@
 //! Richardson estimate of the finest level's own error.
 //!
 //! ```sh
-//! cargo run --release --example fe_ladder -- [--levels draft,standard,fine]
-//!     [--materials copper,steel] [--out results/ladder-freefem.json] [--work DIR]
+//! cargo run --release --example fe_ladder -- [--solver freefem|dolfinx]
+//!     [--levels draft,standard,fine] [--materials copper,steel]
+//!     [--out results/ladder-<solver>.json] [--work DIR]
 //! ```
 //! Runs one solver process at a time. Writes the JSON and prints a
 //! Markdown table.
@@ -17,8 +18,7 @@ use clap::Parser;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
-use tribo::fe::backend::freefem::FreeFem;
-use tribo::fe::backend::{run_job_blocking, Backend, JobInput, JobOutput, JobStatus};
+use tribo::fe::backend::{run_job_blocking, JobInput, JobOutput, JobStatus};
 use tribo::fe::job::Material;
 use tribo::fe::levels::{mesh_and_control, AccuracyLevel};
 use tribo::fe::sphere::{log_cubic_fit_force, sphere_height_field, tabor_pressure_ratio};
@@ -35,9 +35,12 @@ struct Args {
     /// Depth limit, mm.
     #[arg(long, default_value_t = 0.2)]
     depth_mm: f64,
-    /// Result file.
-    #[arg(long, default_value = "results/ladder-freefem.json")]
-    out: PathBuf,
+    /// Solver backend (freefem, dolfinx).
+    #[arg(long, default_value = "freefem")]
+    solver: String,
+    /// Result file (default results/ladder-<solver>.json).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Folder for the job folders (default: a folder in the temp dir).
     #[arg(long)]
     work: Option<PathBuf>,
@@ -73,7 +76,8 @@ struct LevelRun {
 struct Richardson {
     material: String,
     depth_mm: f64,
-    /// Observed order p from three levels with refinement ratio 1.5.
+    /// Observed order p from three levels with mesh refinement ratio 1.5
+    /// (the load step halves per level as well, so p is an effective order).
     order: Option<f64>,
     /// Extrapolated F, N.
     f_extrapolated_n: Option<f64>,
@@ -102,12 +106,16 @@ fn material_named(name: &str) -> (Material, f64) {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    let ff = FreeFem::default();
+    let ff = tribo::fe::run::backend_by_name(&args.solver)?;
     eprintln!("backend {} {}", ff.name(), ff.version()?);
+    let out_path = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("results/ladder-{}.json", args.solver)));
     let work = args
         .work
         .clone()
-        .unwrap_or_else(|| std::env::temp_dir().join("tribo-fe-ladder"));
+        .unwrap_or_else(|| std::env::temp_dir().join(format!("tribo-fe-ladder-{}", args.solver)));
     let d_max_m = args.depth_mm * 1e-3;
     // contact radius at the depth limit: truncated sphere a = √(2Rd)
     let a_m = (2.0 * R_M * d_max_m).sqrt();
@@ -128,7 +136,7 @@ fn main() -> anyhow::Result<()> {
             let dir = work.join(format!("{}-{mat_name}", level.name()));
             eprintln!("running {} {mat_name} in {}", level.name(), dir.display());
             let t0 = Instant::now();
-            let out: JobOutput = run_job_blocking(&ff, &job, &dir)?;
+            let out: JobOutput = run_job_blocking(ff.as_ref(), &job, &dir)?;
             let wall = t0.elapsed().as_secs_f64();
             let curve: Vec<(f64, f64)> = out
                 .steps
@@ -226,7 +234,7 @@ fn main() -> anyhow::Result<()> {
         "runs": runs,
         "richardson": rich,
     });
-    tribo::util::atomic_write_json(&args.out, &json)?;
+    tribo::util::atomic_write_json(&out_path, &json)?;
 
     // Markdown table
     let fmt = |v: Option<f64>, p: usize| v.map_or("–".to_string(), |x| format!("{x:.p$}"));
@@ -273,6 +281,6 @@ fn main() -> anyhow::Result<()> {
             );
         }
     }
-    eprintln!("wrote {}", args.out.display());
+    eprintln!("wrote {}", out_path.display());
     Ok(())
 }

@@ -26,16 +26,18 @@ fn tribo() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tribo"))
 }
 
-/// Prepares the example particle's draft jobs for `solver` under `out`.
-fn prepare(out: &Path, solver: &str) -> (PathBuf, Manifest) {
+/// Prepares the example particle's jobs at `level` for `solver` under `out`.
+fn prepare(out: &Path, solver: &str, level: &str) -> (PathBuf, Manifest) {
     let st = tribo()
-        .args(["fe-prepare", "--builtin", "example", "--accuracy", "draft"])
+        .args(["fe-prepare", "--builtin", "example", "--accuracy", level])
         .args(["--solver", solver, "--out"])
         .arg(out)
         .status()
         .unwrap();
     assert!(st.success(), "fe-prepare --solver {solver} failed");
-    let mpath = out.join(format!("solver_decks/example/draft-{solver}/manifest.json"));
+    let mpath = out.join(format!(
+        "solver_decks/example/{level}-{solver}/manifest.json"
+    ));
     let m = Manifest::load(&mpath).unwrap();
     (mpath, m)
 }
@@ -124,6 +126,14 @@ fn run_chosen(
             .map(|s| s["depth_m"].as_f64().unwrap())
             .collect();
         let cutbacks: u64 = steps.iter().map(|s| s["cutbacks"].as_u64().unwrap()).sum();
+        // The first, tiny steps of a vertex may touch no contact quadrature
+        // point yet (F = 0 exactly); the curve starts at the first force.
+        let first = f.iter().position(|&x| x > 0.0).unwrap_or(f.len());
+        assert!(
+            f[..first].iter().all(|&x| x == 0.0),
+            "{what}: negative force"
+        );
+        let (d, f) = (d[first..].to_vec(), f[first..].to_vec());
         println!(
             "{} {what} ({id}): {} steps, F_end = {:.0} N at d = {:.3} mm, cutbacks {cutbacks}, stop {}",
             m.solver,
@@ -141,13 +151,7 @@ fn run_chosen(
             d.windows(2).all(|w| w[1] > w[0]),
             "{what}: depth not monotone"
         );
-        // The default backend must need no cut-back; dolfinx's Johnson–Cook
-        // Newton still cuts steps on the steel vertex (recorded, see README).
-        if m.solver == "freefem" {
-            assert_eq!(cutbacks, 0, "{what}: {cutbacks} step cut-backs");
-        } else {
-            assert!(cutbacks <= 10, "{what}: {cutbacks} step cut-backs");
-        }
+        assert_eq!(cutbacks, 0, "{what}: {cutbacks} step cut-backs");
         assert!(
             *f.last().unwrap() >= job.control.force_target_n,
             "{what}: stopped at {} N below the {} N target",
@@ -166,19 +170,21 @@ fn force_at(d: &[f64], f: &[f64], x: f64) -> Option<f64> {
     Some(f[i] + t * (f[i + 1] - f[i]))
 }
 
-/// Runs the hard cases whose labels pass `keep` with both backends and
-/// returns (label, worst relative force difference between the backends).
-fn cross_validate(keep: impl Fn(&str) -> bool) -> Vec<(&'static str, f64)> {
+/// Runs the six hard cases with both backends at `level` and returns
+/// (label, worst relative force difference between the backends).
+/// The job results go to a fresh folder, or to `$TRIBO_FE_RESULTS` if set
+/// (e.g. the project's `results`, so that jobs cached by a library batch
+/// of the same level are reused and the new ones kept).
+fn cross_validate(level: &str) -> Vec<(&'static str, f64)> {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path();
-    let results = out.join("results");
-    let (ff_path, ff) = prepare(out, "freefem");
-    let chosen: Vec<_> = hard_jobs(&ff_path, &ff)
-        .into_iter()
-        .filter(|(_, what)| keep(what))
-        .collect();
+    let results = std::env::var_os("TRIBO_FE_RESULTS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| out.join("results"));
+    let (ff_path, ff) = prepare(out, "freefem", level);
+    let chosen = hard_jobs(&ff_path, &ff);
     let ff_curves = run_chosen(&ff_path, ff, &chosen, &results);
-    let (dx_path, dx) = prepare(out, "dolfinx");
+    let (dx_path, dx) = prepare(out, "dolfinx", level);
     let dx_curves = run_chosen(&dx_path, dx, &chosen, &results);
     let mut worst_by_case = Vec::new();
     for ((what, d_ff, f_ff), (_, d_dx, f_dx)) in ff_curves.iter().zip(&dx_curves) {
@@ -191,7 +197,7 @@ fn cross_validate(keep: impl Fn(&str) -> bool) -> Vec<(&'static str, f64)> {
                 compared += 1;
             }
         }
-        println!("{what}: FreeFEM vs dolfinx, worst relative force difference {worst:.2e} over {compared} depths");
+        println!("{level} {what}: FreeFEM vs dolfinx, worst relative force difference {worst:.2e} over {compared} depths");
         assert!(
             compared >= 3,
             "{what}: curves overlap at only {compared} depths"
@@ -201,33 +207,30 @@ fn cross_validate(keep: impl Fn(&str) -> bool) -> Vec<(&'static str, f64)> {
     worst_by_case
 }
 
-/// The steel vertex-down case, where the backends still disagree (see below).
-const OPEN_CASE: &str = "vertex-down steel";
-
-#[test]
-fn example_vertex_edge_and_face_down_finish_monotone_and_both_backends_agree() {
-    for (what, worst) in cross_validate(|what| what != OPEN_CASE) {
+/// The two decks see the same mesh and the same (P1) indenter, so they
+/// must agree far closer than the 2 % asserted here: a wrong tangent, return
+/// map or gap in either shows up as a difference of percents.
+fn assert_backends_agree(level: &str) {
+    for (what, worst) in cross_validate(level) {
         assert!(
             worst < 0.02,
-            "{what}: backends differ by {:.1} %",
+            "{level} {what}: backends differ by {:.1} %",
             100.0 * worst
         );
     }
 }
 
-/// Known open discrepancy (issue 4 notes): on the example's vertex-down
-/// steel job at draft level dolfinx needs 7 cut-backs and its curve differs
-/// from FreeFEM's by ~9 %; FreeFEM's needs none. Until the cause is found
-/// (Johnson–Cook return map or load path under cut-backs) this test fails.
-/// `cargo test --release --test fe_hard_cases -- --ignored --nocapture`
+#[test]
+fn example_vertex_edge_and_face_down_finish_monotone_and_both_backends_agree() {
+    assert_backends_agree("draft");
+}
+
+/// The same six cases at the standard level (issue 4's cross-validation),
+/// ~15 min: `cargo test --release --test fe_hard_cases -- --ignored --nocapture`
+/// (with `TRIBO_FE_RESULTS=$PWD/results` it reuses the cached jobs of a
+/// standard-level library batch).
 #[test]
 #[ignore]
-fn example_vertex_down_steel_backends_agree() {
-    for (what, worst) in cross_validate(|what| what == OPEN_CASE) {
-        assert!(
-            worst < 0.02,
-            "{what}: backends differ by {:.1} %",
-            100.0 * worst
-        );
-    }
+fn example_hard_cases_backends_agree_at_standard_level() {
+    assert_backends_agree("standard");
 }

@@ -18,12 +18,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[serde(rename_all = "lowercase")]
 pub enum AccuracyLevel {
-    /// Coarse mesh (≈ 6k P2 DOFs), 8 steps: ≲ 40 s CPU per job with
-    /// FreeFEM; for trying out a particle and for large libraries.
+    /// Coarse mesh (≈ 6k P2 DOFs), 32 load steps: for trying out a
+    /// particle and for large libraries.
     Draft,
-    /// ≈ 13k DOFs, 12 steps: the default for shipped libraries.
+    /// ≈ 13k DOFs, 64 load steps.
     Standard,
-    /// ≈ 28k DOFs, 16 steps: the reference of the accuracy ladder. The
+    /// ≈ 28k DOFs, 128 load steps: the reference of the accuracy ladder. The
     /// three levels refine the near field by the same factor 1.5 (h_fine
     /// and grading), so that Richardson extrapolation applies.
     Fine,
@@ -55,7 +55,7 @@ impl AccuracyLevel {
                 h_max_per_a: 2.0,
                 half_width_per_a: 6.0,
                 depth_per_a: 6.0,
-                n_steps: 8,
+                n_steps: 32,
                 penalty_factor: 10.0,
                 newton_rtol: 1e-5,
                 max_newton_its: 30,
@@ -67,7 +67,7 @@ impl AccuracyLevel {
                 h_max_per_a: 1.5,
                 half_width_per_a: 6.0,
                 depth_per_a: 6.0,
-                n_steps: 12,
+                n_steps: 64,
                 penalty_factor: 10.0,
                 newton_rtol: 1e-6,
                 max_newton_its: 30,
@@ -79,7 +79,7 @@ impl AccuracyLevel {
                 h_max_per_a: 1.5,
                 half_width_per_a: 6.0,
                 depth_per_a: 6.0,
-                n_steps: 16,
+                n_steps: 128,
                 penalty_factor: 10.0,
                 newton_rtol: 1e-7,
                 max_newton_its: 30,
@@ -124,7 +124,13 @@ pub struct LevelParams {
     pub half_width_per_a: f64,
     /// Block depth / a.
     pub depth_per_a: f64,
-    /// Planned equal depth increments to the depth limit.
+    /// Planned equal depth increments to the depth limit. The plastic
+    /// load path of the backward-Euler return map converges only to first
+    /// order in the increment, and fastest-growing contacts (a vertex
+    /// pressed into steel) are the worst case: measured on the example
+    /// particle's vertex-down steel job, F at d = 0.39 mm is 12 %, 3.4 %,
+    /// 1.3 % and 0.4 % below the 256-step value with 8, 32, 64 and 128
+    /// planned steps (README, "load steps"). Hence 32/64/128 by level.
     pub n_steps: usize,
     /// Penalty stiffness in units of E/h_fine (FE-NOTES: 10 changes forces
     /// by < 0.5 % against 50–100).

@@ -15,8 +15,8 @@
 #       gap g = H(x, y) − d − u_z  (x, y of the reference configuration),
 #       pressure p = k·max(−g, 0),  k = penalty_factor·E/h_fine,
 #   integrated with a 7-point triangle rule on the facets of the contact face (block.geo's tag 2:
-#   the top, or its square |x|, |y| ≤ C); H is the bilinear interpolant of the grid,
-#   evaluated at those quadrature points once (numpy). Reaction F = ∫ p ds, area = ∫ [g < 0] ds.
+#   the top, or its square |x|, |y| ≤ C); H is the P1 interpolant of the grid (cells split
+#   along the (0,0)-(1,1) diagonal, as FreeFEM's square()), evaluated at those quadrature points once (numpy). Reaction F = ∫ p ds, area = ∫ [g < 0] ds.
 #   The contact residual and tangent are assembled by hand on the top facets (exact P2 traces);
 #   the volume terms by dolfinx forms with quadrature-space coefficients (σ, flow direction, θ).
 #   Newton with an energy line search and tangent reuse (as the FreeFEM deck), extrapolated
@@ -114,8 +114,10 @@ def read_height_field(path):
     return nx, ny, x0, y0, dx, dy, h
 
 
-def height_bilinear(hf, x, y):
-    """Bilinear interpolant of the grid at (x, y); MISS outside the grid."""
+def height_p1(hf, x, y):
+    """P1 interpolant of the grid triangulated along the (0,0)-(1,1) diagonal of every cell,
+    the same rule as FreeFEM's square() mesh in the other deck (so the two backends see the same
+    indenter); MISS outside the grid."""
     nx, ny, x0, y0, dx, dy, h = hf
     fx = (x - x0) / dx
     fy = (y - y0) / dy
@@ -124,8 +126,11 @@ def height_bilinear(hf, x, y):
     iy = np.clip(np.floor(fy).astype(int), 0, ny - 2)
     tx = np.clip(fx - ix, 0.0, 1.0)
     ty = np.clip(fy - iy, 0.0, 1.0)
-    v = ((1 - tx) * (1 - ty) * h[iy, ix] + tx * (1 - ty) * h[iy, ix + 1]
-         + (1 - tx) * ty * h[iy + 1, ix] + tx * ty * h[iy + 1, ix + 1])
+    h00, h10 = h[iy, ix], h[iy, ix + 1]
+    h01, h11 = h[iy + 1, ix], h[iy + 1, ix + 1]
+    lower = h00 + tx * (h10 - h00) + ty * (h11 - h10)   # triangle (0,0),(1,0),(1,1): tx >= ty
+    upper = h00 + ty * (h01 - h00) + tx * (h11 - h01)   # triangle (0,0),(0,1),(1,1): tx < ty
+    v = np.where(tx >= ty, lower, upper)
     return np.where(inside, v, MISS)
 
 
@@ -331,7 +336,7 @@ for fi, f in enumerate(top_facets):
         Y = (p[:, 1] - ctr[1]) / sc
         return np.stack([np.ones_like(X), X, Y, X * X, X * Y, Y * Y], axis=1)
     c_N.append(mono(qp) @ np.linalg.inv(mono(nod)))
-    c_H.append(height_bilinear(hf, qp[:, 0], qp[:, 1]))
+    c_H.append(height_p1(hf, qp[:, 0], qp[:, 1]))
 n_cf = len(c_dofs)
 c_dofs = np.array(c_dofs, dtype=np.int32).reshape(n_cf, 6)
 c_zdofs = c_dofs * 3 + 2                              # local (unrolled) index of u_z
