@@ -1,8 +1,11 @@
 //! Convergence of the dynamics integrator under its tolerance (SPEC §2.2):
 //! trajectories converge pointwise over a short horizon (before the
-//! chaotic divergence of the many-particle system), and the statistics of
-//! long runs pooled over seeds agree between the two tightest tolerances.
+//! chaotic divergence of the many-particle system), the statistics of
+//! test 1 agree between the two tightest tolerances (the big sample is an
+//! ignored test, a small one runs always), and the motion type follows the
+//! contact test within the switching band at every tolerance.
 
+use nalgebra::Vector3;
 use tribo::curves::{analytic, eval::CurveTable, CurveLibrary};
 use tribo::dynamics::{output, simulate, simulate_with, InitialParticle, SimConfig};
 
@@ -11,12 +14,12 @@ fn ellipsoid() -> CurveLibrary {
         .unwrap()
 }
 
+/// Test 1 (SPEC §2.5 defaults) with `travel` m of disc travel.
 fn run(t: &CurveTable, rtol: f64, travel: f64, seed: u64) -> tribo::dynamics::SimResult {
     let mut cfg = SimConfig {
         rtol,
         travel_m: travel,
         seed,
-        output_dt_s: 1e-4,
         ..Default::default()
     };
     cfg.effects.particle_histories = false;
@@ -100,86 +103,196 @@ fn trajectory_error_decreases_with_the_tolerance() {
     assert!(errs[3] < 1e-8, "{errs:?}");
 }
 
-/// Pooled statistics over 6 seeds of test 1 (0.5 m travel) at three
-/// tolerances; a statistic passes when it changes by < 1 % between the two
-/// tightest tolerances or by less than 3 standard errors of its seed-to-seed
-/// scatter (the system is chaotic: trajectories of different tolerances
-/// decorrelate, only their statistics can agree).
-/// Slow (~30 s release): `cargo test --release --test dynamics_convergence -- --ignored --nocapture`
+/// The compared statistics of one run.
+const NAMES: [&str; 7] = [
+    "F_N mean",
+    "F_N std",
+    "F_N p99",
+    "h0 mean",
+    "h0 std",
+    "h0 p99",
+    "dh0/dt std",
+];
+
+fn run_statistics(r: &tribo::dynamics::SimResult) -> [f64; 7] {
+    let ts = &r.timeseries;
+    let (a, b, c) = (
+        output::stats(&ts.fn_n),
+        output::stats(&ts.h0_m),
+        output::stats(&ts.h0dot_m_per_s),
+    );
+    [a.mean, a.std, a.p99, b.mean, b.std, b.p99, c.std]
+}
+
+/// The statistics of test 1 over `seeds` at two tolerances: for each
+/// statistic the seed mean at each tolerance, the relative change
+/// `mean_b/mean_a − 1`, and the standard error of that change from the
+/// scatter of the per-seed (paired) differences. Also the largest
+/// momentum-balance error (the wall time of each tolerance is printed).
+struct Comparison {
+    mean: [[f64; 7]; 2],
+    rel_change: [f64; 7],
+    rel_se: [f64; 7],
+    max_momentum_error: f64,
+}
+
+fn compare(t: &CurveTable, rtols: [f64; 2], travel: f64, seeds: &[u64]) -> Comparison {
+    let mut per: [Vec<[f64; 7]>; 2] = [Vec::new(), Vec::new()];
+    let mut mom: f64 = 0.0;
+    let mut wall = [0.0; 2];
+    for &seed in seeds {
+        for (i, &rtol) in rtols.iter().enumerate() {
+            let r = run(t, rtol, travel, seed);
+            wall[i] += r.wall_time_s;
+            mom = mom.max(r.momentum.relative_error);
+            per[i].push(run_statistics(&r));
+        }
+    }
+    let n = seeds.len() as f64;
+    let mut c = Comparison {
+        mean: [[0.0; 7]; 2],
+        rel_change: [0.0; 7],
+        rel_se: [0.0; 7],
+        max_momentum_error: mom,
+    };
+    for j in 0..7 {
+        for (i, p) in per.iter().enumerate() {
+            c.mean[i][j] = p.iter().map(|s| s[j]).sum::<f64>() / n;
+        }
+        let d: Vec<f64> = (0..seeds.len())
+            .map(|s| per[1][s][j] - per[0][s][j])
+            .collect();
+        let md = d.iter().sum::<f64>() / n;
+        let var = d.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (n - 1.0);
+        c.rel_change[j] = md / c.mean[0][j];
+        c.rel_se[j] = (var / n).sqrt() / c.mean[0][j].abs();
+    }
+    println!(
+        "{} seeds × {travel} m, rtol {:e}: {:.1} s wall, rtol {:e}: {:.1} s wall; momentum error ≤ {mom:.1e}",
+        seeds.len(),
+        rtols[0],
+        wall[0],
+        rtols[1],
+        wall[1]
+    );
+    for (j, name) in NAMES.iter().enumerate() {
+        println!(
+            "{:>11}: {:.6e} → {:.6e}, change {:+.3} % ± {:.3} % (standard error)",
+            name,
+            c.mean[0][j],
+            c.mean[1][j],
+            100.0 * c.rel_change[j],
+            100.0 * c.rel_se[j]
+        );
+    }
+    c
+}
+
+/// Every statistic of `c` changes by less than `rel` (relative).
+fn assert_changes_below(c: &Comparison, rel: f64) {
+    for (j, name) in NAMES.iter().enumerate() {
+        assert!(
+            c.rel_change[j].abs() < rel,
+            "{name}: {:.6e} vs {:.6e} ({:+.3} %)",
+            c.mean[0][j],
+            c.mean[1][j],
+            100.0 * c.rel_change[j]
+        );
+    }
+}
+
+/// Issue 5's criterion on a sample big enough to decide it: 24 seeds of
+/// test 1 (0.5 m travel each) at rtol 1e-5 (the default) and 1e-6. Every
+/// statistic (seed means of the per-run F_N mean/std/p99, h0 mean/std/p99,
+/// ḣ0 std) changes by < 1 %, and the standard error of each change, from
+/// the scatter of the per-seed differences, is < 0.3 % (so that the 1 %
+/// bound is more than 3 standard errors from a zero change and the test
+/// decides something); momentum balance ≤ 1e-4 in every run. Measured:
+/// changes ≤ 0.03 %, standard errors ≤ 0.22 % (F_N p99).
+/// Slow (50–75 s release): `cargo test --release --test dynamics_convergence -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn pooled_statistics_converge_under_the_tolerance() {
     let lib = ellipsoid();
     let t = CurveTable::new(&lib, "analytic").unwrap();
-    let seeds: Vec<u64> = (1..=6).collect();
-    let names = [
-        "F_N mean",
-        "F_N std",
-        "F_N p99",
-        "h0 mean",
-        "h0 std",
-        "h0 p99",
-        "dh0/dt std",
-    ];
-    let mut pooled = Vec::new();
-    let mut se = Vec::new();
-    for rtol in [1e-4, 1e-5, 1e-6] {
-        let (mut fnv, mut h0, mut hd) = (Vec::new(), Vec::new(), Vec::new());
-        let mut per_seed: Vec<[f64; 7]> = Vec::new();
-        let mut wall = 0.0;
-        let mut mom: f64 = 0.0;
-        for &seed in &seeds {
-            let r = run(&t, rtol, 0.5, seed);
-            wall += r.wall_time_s;
-            mom = mom.max(r.momentum.relative_error);
-            let ts = &r.timeseries;
-            let (a, b, c) = (
-                output::stats(&ts.fn_n),
-                output::stats(&ts.h0_m),
-                output::stats(&ts.h0dot_m_per_s),
-            );
-            per_seed.push([a.mean, a.std, a.p99, b.mean, b.std, b.p99, c.std]);
-            fnv.extend_from_slice(&ts.fn_n);
-            h0.extend_from_slice(&ts.h0_m);
-            hd.extend_from_slice(&ts.h0dot_m_per_s);
-        }
-        let (sf, sh, sd) = (output::stats(&fnv), output::stats(&h0), output::stats(&hd));
-        let row = [sf.mean, sf.std, sf.p99, sh.mean, sh.std, sh.p99, sd.std];
-        let n = seeds.len() as f64;
-        let err: Vec<f64> = (0..7)
-            .map(|i| {
-                let m = per_seed.iter().map(|s| s[i]).sum::<f64>() / n;
-                (per_seed.iter().map(|s| (s[i] - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-                    / n.sqrt()
-            })
-            .collect();
-        println!(
-            "rtol {rtol:e}: wall {wall:.2} s for {} seeds, momentum error ≤ {mom:.1e}",
-            seeds.len()
-        );
-        for i in 0..7 {
-            println!(
-                "    {:>12}: {:.6e} ± {:.1e} (standard error over seeds)",
-                names[i], row[i], err[i]
-            );
-        }
-        assert!(mom < 1e-4);
-        pooled.push(row);
-        se.push(err);
-    }
-    for i in 0..7 {
-        let (x, y) = (pooled[1][i], pooled[2][i]);
-        let rel = (x / y - 1.0).abs();
-        let allowed = (3.0 * (se[1][i].powi(2) + se[2][i].powi(2)).sqrt()).max(0.01 * y.abs());
-        println!(
-            "{:>12}: change {:.3} % between rtol 1e-5 and 1e-6",
-            names[i],
-            100.0 * rel
-        );
+    let seeds: Vec<u64> = (1..=24).collect();
+    let c = compare(&t, [1e-5, 1e-6], 0.5, &seeds);
+    assert!(c.max_momentum_error <= 1e-4, "{}", c.max_momentum_error);
+    for (name, se) in NAMES.iter().zip(&c.rel_se) {
         assert!(
-            (x - y).abs() <= allowed,
-            "{}: {x} vs {y} (allowed {allowed})",
-            names[i]
+            *se < 3e-3,
+            "{name}: standard error {:.3} % too large to decide",
+            100.0 * se
         );
+    }
+    assert_changes_below(&c, 0.01);
+}
+
+/// A small, always-run version of the criterion: 3 seeds of test 1 with
+/// 0.1 m travel each at rtol 1e-5 and 1e-6; every statistic changes by
+/// < 1 % (measured over 8 such groups of seeds: ≤ 0.27 %, F_N p99; the
+/// others ≤ 0.03 %), momentum balance ≤ 1e-4.
+#[test]
+fn short_run_statistics_agree_between_tolerances() {
+    let lib = ellipsoid();
+    let t = CurveTable::new(&lib, "analytic").unwrap();
+    let c = compare(&t, [1e-5, 1e-6], 0.1, &[1, 2, 3]);
+    assert!(c.max_momentum_error <= 1e-4, "{}", c.max_momentum_error);
+    assert_changes_below(&c, 0.01);
+}
+
+/// SPEC §2.3: "loaded" and "rolling" never disagree. The integrator
+/// starts a particle rolling as soon as it is loaded (clearance < 0) and
+/// lets it roll on through a band of B = 0.6 µm of clearance before it is
+/// carried again (`SWITCH_BAND_M` in src/dynamics/sim.rs), so at every
+/// output time a carried particle (λ = 0) under the footprint is loaded at
+/// most by the step's local error in z2 (≤ rtol·1 mm): its loading force
+/// stays below that of its curve at an interference of B/4. (The switching
+/// rule before this test doubled its threshold at every flip; carried
+/// particles then reached interferences of 0.1 mm, i.e. carried full
+/// loads.) Checked at a loose and the default tolerance over test 1's
+/// first 0.06 m, with the settling impact and hundreds of contact flips.
+#[test]
+fn carried_particles_stay_within_the_switching_band() {
+    let band_m = 6e-7;
+    let lib = ellipsoid();
+    let t = CurveTable::new(&lib, "analytic").unwrap();
+    for rtol in [1e-4, 1e-5] {
+        let cfg = SimConfig {
+            rtol,
+            travel_m: 0.06,
+            history_stride: 1,
+            ..Default::default()
+        };
+        let r = simulate(&cfg, &t).unwrap();
+        assert!(r.counters.contact_onsets > 100, "{:?}", r.counters);
+        let (mut hint, mut seg) = (0, 0);
+        let (mut carried_loaded, mut worst) = (0, 0.0_f64);
+        let mut rolling_loaded = 0;
+        for s in &r.histories {
+            if s.lambda == 0.5 && s.f_load_n > 0.0 {
+                rolling_loaded += 1;
+            }
+            if s.lambda != 0.0 || s.f_load_n <= 0.0 {
+                continue;
+            }
+            carried_loaded += 1;
+            let curve = t.curve_at(&Vector3::from(s.r_body), &mut hint);
+            let limit = curve
+                .force_load_n(curve.h0_m() - 0.25 * band_m, &mut seg)
+                .force_n;
+            worst = worst.max(s.f_load_n / limit);
+            assert!(
+                s.f_load_n <= limit,
+                "rtol {rtol:e}: carried particle {} at t = {} s loaded with {} N (> {limit} N at B/4)",
+                s.particle,
+                s.t_s,
+                s.f_load_n
+            );
+        }
+        println!(
+            "rtol {rtol:e}: {rolling_loaded} loaded rolling samples, {carried_loaded} loaded carried samples, worst F_load/F(B/4) = {worst:.3}"
+        );
+        assert!(rolling_loaded > 1000);
     }
 }

@@ -27,6 +27,8 @@ fn tiny_design_report_matches_the_runs() {
         repeats: 2,
         run: RunOptions {
             root: dir.path().to_owned(),
+            // `tribo doe`'s default: no depth-map data files per run.
+            depth_map_files: false,
             ..RunOptions::default()
         },
         title: "tiny".into(),
@@ -87,13 +89,29 @@ fn tiny_design_report_matches_the_runs() {
             "{mean_fn} vs {}",
             r.fn_n.mean
         );
-        assert!((r.mean_fn_over_fg - r.fn_n.mean / r.f_g_n).abs() < 1e-12);
+        assert!((r.mean_fn_over_fg - r.fn_n.mean / r.factors.f_g_n).abs() < 1e-12);
         let topo: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(run_dir.join("topography.json")).unwrap(),
         )
         .unwrap();
         let d = topo["max_depth_m"].as_f64().unwrap();
         assert!((d - r.max_depth_m.unwrap()).abs() <= 1e-9 * d.max(1e-12));
+        assert!(r.processed_fraction.is_some());
+        // Small output: the summary figures stay, the depth-map data do not.
+        for f in ["depth.npy", "depth.vti"] {
+            assert!(!run_dir.join(f).exists(), "{}: {f}", r.run_dir);
+        }
+        let listed: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(run_dir.join("scene-summary.json")).unwrap(),
+        )
+        .unwrap();
+        let listed: Vec<&str> = listed["files"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|v| v.as_str())
+            .collect();
+        assert!(listed.contains(&"topography.json") && !listed.contains(&"depth.npy"));
         // The momentum balance of the continuous model holds to integration accuracy.
         assert!(
             r.momentum_relative_error < 1e-6,

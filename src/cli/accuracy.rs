@@ -92,9 +92,15 @@ pub fn run(args: AccuracyArgs) -> anyhow::Result<()> {
             resolve::analytic_library(&scene, &particle)?
         }
     };
+    // FE jobs behind the library: the provenance's job list (a sphere's
+    // library has 14 directions but 2 jobs), else 2 per orientation.
+    let n_jobs = lib.library.provenance.details["jobs"]
+        .as_array()
+        .map_or(2 * lib.library.orientations.len(), Vec::len)
+        .max(1);
     let per_job = (!lib.analytic && lib.library.provenance.wall_time_s > 0.0).then(|| {
         (
-            lib.library.provenance.wall_time_s / (2 * lib.library.orientations.len()) as f64,
+            lib.library.provenance.wall_time_s / n_jobs as f64,
             format!("per-job time of {}", lib.label),
         )
     });

@@ -2,6 +2,8 @@
 //! experiments (the paper's one-factor-at-a-time design, `paper`, or a
 //! folder / comma-separated list of scenes), each scene over K seeds, N
 //! runs at a time, and write DIR/report.md with PNGs, doe.json and doe.csv.
+//! Each run's own folder keeps its time series, summaries, topography.json
+//! and PNGs; the depth-map data files (.npy/.vti) only with `--depth-maps`.
 
 use clap::Args;
 use std::path::PathBuf;
@@ -33,6 +35,12 @@ pub struct DoeArgs {
     /// Leave out the per-run plots (the report's plots are always drawn).
     #[arg(long)]
     pub no_run_plots: bool,
+    /// Keep every run's depth-map data files (runs/<scene>/seed-<k>/depth.npy
+    /// and depth.vti, ~48 MB per run at the default 10 µm grid). Without it a
+    /// run keeps only topography.json (maximum depth, processed area) and
+    /// depth.png.
+    #[arg(long)]
+    pub depth_maps: bool,
     /// Project root for relative paths and the FE folders.
     #[arg(long, default_value = ".")]
     pub root: PathBuf,
@@ -64,6 +72,7 @@ pub fn run(args: DoeArgs) -> anyhow::Result<()> {
             run_fe_with: None,
             fe_jobs: 2,
             command: std::env::args().collect::<Vec<_>>().join(" "),
+            depth_map_files: args.depth_maps,
         },
         title: format!(
             "Design of experiments: {} ({} scenes × {} seeds)",

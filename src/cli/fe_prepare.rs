@@ -23,8 +23,10 @@ pub struct FePrepareArgs {
     /// Accuracy level: draft, standard or fine.
     #[arg(long, default_value = "draft")]
     pub accuracy: AccuracyLevel,
-    /// Solver backend: freefem or dolfinx.
-    #[arg(long, default_value = "freefem")]
+    /// Solver backend: dolfinx (default: the same curves as FreeFEM on the
+    /// same mesh at about a third of the CPU time) or freefem (no Python
+    /// needed; never cut a step on the example's hard cases).
+    #[arg(long, default_value = "dolfinx")]
     pub solver: String,
     /// Extra well-spread orientation pairs beyond the critical points of h_p.
     #[arg(long, default_value_t = 0)]

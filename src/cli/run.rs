@@ -45,6 +45,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         },
         fe_jobs: args.fe_jobs.max(1),
         command: std::env::args().collect::<Vec<_>>().join(" "),
+        depth_map_files: true,
     };
     println!(
         "scene {}: n_p = {}, v_T = {} m/s, F_g = {} N, travel {} m, seed {}",

@@ -270,6 +270,34 @@ pub fn write_outputs_with(
     provenance: RunProvenance,
     plots: bool,
 ) -> Result<Summary, DynamicsError> {
+    let files = OutputFiles {
+        histories: result.config.effects.particle_histories,
+        plots,
+    };
+    write_selected_outputs(result, dir, provenance, files).map(|(s, _)| s)
+}
+
+/// Which of the optional output files [`write_selected_outputs`] writes
+/// (`timeseries.csv` and `summary.json` are always written).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OutputFiles {
+    /// `particles.npy` + `particles.json` (needs recorded histories; a run
+    /// may record them for the topography tracks without asking for the files).
+    pub histories: bool,
+    /// `timeseries.png`.
+    pub plots: bool,
+}
+
+/// Writes `timeseries.csv`, `summary.json` and the optional files chosen by
+/// `files` into `dir` (created). Returns the summary and the paths written,
+/// in writing order.
+pub fn write_selected_outputs(
+    result: &SimResult,
+    dir: &Path,
+    provenance: RunProvenance,
+    files: OutputFiles,
+) -> Result<(Summary, Vec<PathBuf>), DynamicsError> {
+    let mut written = Vec::new();
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let ts = &result.timeseries;
     let mut csv = String::with_capacity(ts.t_s.len() * 80);
@@ -282,8 +310,9 @@ pub fn write_outputs_with(
     }
     let p = dir.join("timeseries.csv");
     crate::util::atomic_write(&p, csv.as_bytes()).map_err(io_err(&p))?;
+    written.push(p);
 
-    if result.config.effects.particle_histories {
+    if files.histories {
         let nc = HISTORY_COLUMNS.len();
         let mut data = Vec::with_capacity(result.histories.len() * nc);
         for s in &result.histories {
@@ -299,6 +328,7 @@ pub fn write_outputs_with(
         let p = dir.join("particles.npy");
         crate::util::atomic_write(&p, &npy_bytes(&data, result.histories.len(), nc))
             .map_err(io_err(&p))?;
+        written.push(p);
         let p = dir.join("particles.json");
         let meta = serde_json::json!({
             "format": "tribo-particle-histories/1",
@@ -311,14 +341,18 @@ pub fn write_outputs_with(
             "load_in_python": "np.load('particles.npy')",
         });
         crate::util::atomic_write_json(&p, &meta).map_err(io_err(&p))?;
+        written.push(p);
     }
     let s = summary(result, provenance);
     let p = dir.join("summary.json");
     crate::util::atomic_write_json(&p, &s).map_err(io_err(&p))?;
-    if plots {
-        plot_timeseries(result, &dir.join("timeseries.png"))?;
+    written.push(p);
+    if files.plots {
+        let p = dir.join("timeseries.png");
+        plot_timeseries(result, &p)?;
+        written.push(p);
     }
-    Ok(s)
+    Ok((s, written))
 }
 
 /// Draws the time histories in five rows: total force, individual particle

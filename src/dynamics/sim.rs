@@ -19,6 +19,48 @@ use serde::Serialize;
 
 /// Absolute event tolerance of the contact root `h_local − h*_k(0)`, m.
 const EVENT_TOL_M: f64 = 1e-13;
+/// Width B of the switching band of the contact test, m: a carried
+/// particle starts rolling as soon as it is loaded (clearance
+/// `h_local − h*_k(0)` < 0), a rolling one is carried again once its
+/// clearance exceeds +B (it rolls on, force-free, through the band).
+///
+/// Why a band: where a carried particle is being closed on (clearance
+/// falling) while rolling would lower it faster than the gap closes
+/// (clearance rising), SPEC §2.3's rule λ = 0.5 ⇔ loaded has no classical
+/// solution: the exact (Filippov) motion slides along clearance = 0 with
+/// zero force, and any switching rule chatters there. This happens all the
+/// time in test 1 (with a 2 nm band, six million onsets in 0.5 m of
+/// travel; the count scales as 1/B). A fixed band bounds the chatter at
+/// amplitude B, whose time fractions approach the Filippov motion as
+/// B → 0. The band is a model constant, independent of the tolerance.
+/// Measured on test 1 (12 seeds, rtol 1e-5, band centred on 0): B = 0.2,
+/// 0.6 and 2 µm give the same F_N, h0 and ḣ0 statistics within the ~1 %
+/// seed scatter; the flips per run scale as 1/B (76 k, 26 k, 8 k) and so
+/// does their cost. The earlier rule (threshold doubled at every flip) let
+/// the band grow without bound through a particle's passage, to 0.1 mm,
+/// and biased the standard deviations of F_N and ḣ0 low by 10 % and that
+/// of h0 by 6 %; its cascades of doublings also amplified the difference
+/// between two tolerances so that their trajectories parted after
+/// ~0.1 s, against seconds now.
+const SWITCH_BAND_M: f64 = 6e-7;
+
+/// The contact-event threshold of a particle that has just taken `motion`
+/// (see [`SWITCH_BAND_M`]), m.
+fn switch_threshold_m(motion: Motion) -> f64 {
+    if motion == Motion::Rolling {
+        // TEMPORARY band-scan override (to be removed).
+        static B: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+        *B.get_or_init(|| {
+            std::env::var("TRIBO_SWITCH_BAND_M")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(SWITCH_BAND_M)
+        })
+    } else {
+        EVENT_TOL_M
+    }
+}
+
 /// Absolute-tolerance scales of the integrator state (multiplied by rtol).
 const SCALE_Z2_M: f64 = 1e-3;
 const SCALE_V_M_PER_S: f64 = 0.3;
@@ -33,6 +75,9 @@ pub struct Counters {
     pub steps_rejected: u64,
     /// Steps retaken to end exactly at a located event.
     pub steps_to_events: u64,
+    /// Contact or hold events found between the step ends: the clearance
+    /// crossed its threshold and came back within one step.
+    pub interior_events: u64,
     /// Evaluations of the right-hand side (all stages, also of rejected steps).
     pub rhs_evaluations: u64,
     /// Particle force evaluations (particles under the footprint, per rhs evaluation).
@@ -184,6 +229,27 @@ struct PForce {
     clearance_m: f64,
 }
 
+/// What an end-of-step evaluation records besides f: the Jacobian of the
+/// next step and each active or held particle's event clearance
+/// `h_local − h*(0)` (m), the endpoint values of the event functions.
+#[derive(Debug, Clone)]
+struct Linearisation {
+    jac: StructuredJacobian,
+    clearance_m: Vec<f64>,
+}
+
+impl Linearisation {
+    fn new(n: usize) -> Self {
+        Linearisation {
+            jac: StructuredJacobian {
+                dphi_dz: vec![0.0; n],
+                ..Default::default()
+            },
+            clearance_m: vec![0.0; n],
+        }
+    }
+}
+
 struct Model<'a> {
     cfg: &'a SimConfig,
     tri: Tribometer,
@@ -195,9 +261,6 @@ struct Model<'a> {
     slots: Vec<Slot>,
     active: Vec<usize>,
     held: Vec<usize>,
-    /// Clearance h_local − h*(0) of each active particle at the last
-    /// end-of-step evaluation (the one that also fills the Jacobian), m.
-    clearance_m: Vec<f64>,
     c: Counters,
 }
 
@@ -267,15 +330,16 @@ impl<'a> Model<'a> {
         out
     }
 
-    /// Right-hand side of Eq. 3 (+ Q and rolling angles); fills `jac` when given.
-    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64], mut jac: Option<&mut StructuredJacobian>) {
+    /// Right-hand side of Eq. 3 (+ Q and rolling angles); fills the
+    /// Jacobian and the event clearances of `lin` when given.
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64], mut lin: Option<&mut Linearisation>) {
         self.c.rhs_evaluations += 1;
         let (z2, v) = (y[0], y[1]);
         for d in dy[3..].iter_mut() {
             *d = 0.0;
         }
-        if let Some(j) = jac.as_deref_mut() {
-            for d in j.dphi_dz.iter_mut() {
+        if let Some(l) = lin.as_deref_mut() {
+            for d in l.jac.dphi_dz.iter_mut() {
                 *d = 0.0;
             }
         }
@@ -297,16 +361,16 @@ impl<'a> Model<'a> {
             a += p.df_dz;
             b += p.df_dv;
             dy[3 + k] = p.phi_dot;
-            if let Some(j) = jac.as_deref_mut() {
-                j.dphi_dz[k] = p.dphi_dz;
-                self.clearance_m[k] = p.clearance_m;
+            if let Some(l) = lin.as_deref_mut() {
+                l.jac.dphi_dz[k] = p.dphi_dz;
+                l.clearance_m[k] = p.clearance_m;
             }
         }
         let (zdot, vdot) = equation_of_motion_eq3(v, f_n, self.m2, self.g);
         dy[0] = zdot;
         dy[1] = vdot;
         dy[2] = f_n;
-        if let Some(j) = jac {
+        if let Some(Linearisation { jac: j, .. }) = lin {
             j.dacc_dz_per_s2 = a / self.m2;
             j.dacc_dv_per_s = b / self.m2;
             j.mass_kg = self.m2;
@@ -386,6 +450,7 @@ impl<'a> Model<'a> {
         let s = &mut self.slots[k];
         s.st.motion = motion;
         s.st.omega_pos_rad_per_s = omega;
+        s.st.hysteresis_m = switch_threshold_m(motion);
         if motion != Motion::Rolling {
             let r = s.st.r_body(0.0);
             s.w = self.table.weights(&r, &mut s.st.facet_hint);
@@ -393,8 +458,9 @@ impl<'a> Model<'a> {
         }
     }
 
-    /// Flips the contact state of active particle k at time t.
-    fn flip_contact(&mut self, k: usize, t: f64, y: &mut [f64]) {
+    /// Flips the contact state of active particle k at time t; returns
+    /// its force evaluation under the new motion type at (t, y).
+    fn flip_contact(&mut self, k: usize, t: f64, y: &mut [f64]) -> PForce {
         self.reanchor(k, t, y, None);
         let to = if self.slots[k].st.motion == Motion::Carried {
             self.c.contact_onsets += 1;
@@ -406,8 +472,16 @@ impl<'a> Model<'a> {
         };
         self.set_motion(k, to);
         let p = self.particle_force(k, t, y[0], y[1], 0.0);
-        self.slots[k].st.hysteresis_m = EVENT_TOL_M + 2.0 * p.clearance_m.abs();
+        // Clearance on the wrong side for the new motion type (the
+        // retaken step ends a local error away from the interpolant's root).
+        let wrong_m = if to == Motion::Rolling {
+            p.clearance_m.max(0.0)
+        } else {
+            (-p.clearance_m).max(0.0)
+        };
+        self.slots[k].st.hysteresis_m = switch_threshold_m(to) + 2.0 * wrong_m;
         self.schedule(k, t);
+        p
     }
 
     /// Releases held particle k at time t.
@@ -415,7 +489,6 @@ impl<'a> Model<'a> {
         self.reanchor(k, t, y, None);
         self.set_motion(k, Motion::Carried);
         self.slots[k].st.in_footprint = true;
-        self.slots[k].st.hysteresis_m = EVENT_TOL_M;
         self.c.inlet_releases += 1;
         self.schedule(k, t);
     }
@@ -445,7 +518,6 @@ impl<'a> Model<'a> {
                     self.c.first_contact_t_s.get_or_insert(t);
                 } else {
                     self.slots[k].st.in_footprint = true;
-                    self.slots[k].st.hysteresis_m = EVENT_TOL_M;
                     self.c.footprint_entries += 1;
                     let gap = y[0] + self.tri.chamfer_rise_m(ye);
                     if gap < h0 {
@@ -607,7 +679,6 @@ pub fn simulate_with(
         slots: Vec::with_capacity(n),
         active: Vec::with_capacity(n),
         held: Vec::with_capacity(n),
-        clearance_m: vec![0.0; n],
         c: Counters {
             min_step_s: f64::INFINITY,
             ..Default::default()
@@ -691,20 +762,18 @@ pub fn simulate_with(
     let h_max = cfg
         .max_step_s
         .unwrap_or(1e-4 / (model.omega_l * cfg.sector_r_max_m));
-    let rtol = cfg.rtol;
     let dim = 3 + n;
-    let mut jac = StructuredJacobian {
-        dphi_dz: vec![0.0; n],
-        ..Default::default()
-    };
+    // lin0: Jacobian and event clearances at the step start (t, y);
+    // lin1: at the step end.
+    let mut lin0 = Linearisation::new(n);
+    let mut lin1 = Linearisation::new(n);
     let mut f0 = vec![0.0; dim];
     let mut f1 = vec![0.0; dim];
     let mut y1 = vec![0.0; dim];
     let mut err = vec![0.0; dim];
     let mut work = Ros2Work::new(dim);
-    let mut jac_dummy = jac.clone();
     let mut t = 0.0_f64;
-    model.rhs(t, &y, &mut f0, Some(&mut jac));
+    model.rhs(t, &y, &mut f0, Some(&mut lin0));
 
     let n_out = (t_end / cfg.output_dt_s).floor() as usize + 1;
     let mut out = Outputs::new(cfg, n_out);
@@ -735,7 +804,7 @@ pub fn simulate_with(
         if step <= 0.0 {
             // Event exactly now.
             process_positional(&mut model, t, &mut y);
-            model.rhs(t, &y, &mut f0, Some(&mut jac));
+            model.rhs(t, &y, &mut f0, Some(&mut lin0));
             continue;
         }
         if step < 1e-15 * (1.0 + t) && !hits_pos && !hits_end {
@@ -744,18 +813,7 @@ pub fn simulate_with(
                 reason: format!("step size underflow ({step:e} s)"),
             });
         }
-        ros2_step(
-            t,
-            step,
-            &y,
-            &f0,
-            &jac,
-            &mut work,
-            &mut y1,
-            &mut err,
-            |tt, yy, dd| model.rhs(tt, yy, dd, None),
-        );
-        let e = error_norm(&model, &y, &y1, &err, rtol);
+        let e = model.trial_step(t, step, &y, &f0, &lin0.jac, &mut work, &mut y1, &mut err);
         if !(e <= 1.0) {
             model.c.steps_rejected += 1;
             let fac = if e.is_finite() {
@@ -773,87 +831,57 @@ pub fn simulate_with(
         } else {
             t + step
         };
-        model.rhs(t1, &y1, &mut f1, Some(&mut jac_dummy));
-        // Contact / hold events inside the step.
+        model.rhs(t1, &y1, &mut f1, Some(&mut lin1));
+        // Contact / hold events inside the step: the earliest one.
         flagged.clear();
-        for &k in model.active.iter().chain(model.held.iter()) {
-            flagged.push(k);
-        }
+        flagged.extend(model.active.iter().chain(model.held.iter()).copied());
         let mut first: Option<(f64, usize)> = None;
-        for &k in &flagged {
-            let fired = match model.slots[k].st.motion {
-                Motion::Held => model.event_state(k, t1, y1[0], y1[3 + k]).1,
-                _ if !cfg.effects.rolling => false,
-                Motion::Carried => model.clearance_m[k] < -model.slots[k].st.hysteresis_m,
-                Motion::Rolling => model.clearance_m[k] > model.slots[k].st.hysteresis_m,
+        {
+            let ends = StepEnds {
+                t0_s: t,
+                tau_s: step,
+                y0: &y,
+                y1: &y1,
+                f0: &f0,
+                f1: &f1,
             };
-            if !fired {
-                continue;
-            }
-            // Bisection on the Hermite interpolant for the first firing time.
-            let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
-            let interp = |s: f64, i: usize| hermite(s, step, y[i], f0[i], y1[i], f1[i]);
-            let (_, fired0) = model.event_state(k, t, y[0], y[3 + k]);
-            if fired0 {
-                hi = 0.0;
-            } else {
-                for _ in 0..60 {
-                    if (hi - lo) * step < 1e-13 {
-                        break;
-                    }
-                    let mid = 0.5 * (lo + hi);
-                    let tm = t + mid * step;
-                    let (_, f) = model.event_state(k, tm, interp(mid, 0), interp(mid, 3 + k));
-                    if f {
-                        hi = mid;
-                    } else {
-                        lo = mid;
-                    }
+            for &k in &flagged {
+                let Some(s) =
+                    model.first_event_in_step(k, &ends, lin0.clearance_m[k], lin1.clearance_m[k])
+                else {
+                    continue;
+                };
+                let te = t + s * step;
+                if first.is_none_or(|(tf, _)| te < tf) {
+                    first = Some((te, k));
                 }
-            }
-            let te = t + hi * step;
-            if first.is_none_or(|(tf, _)| te < tf) {
-                first = Some((te, k));
             }
         }
         let tau_prop = step * (0.9 / e.max(1e-10).sqrt()).clamp(0.2, 5.0);
         if let Some((te, k)) = first {
             if te - t <= 1e-13 * (1.0 + t) {
                 // Fires at the start of the step: flip now, no step.
-                model.flip_or_release(k, t, &mut y);
-                model.rebuild_lists();
-                model.rhs(t, &y, &mut f0, Some(&mut jac));
+                model.event_and_update(k, t, &mut y, &mut f0, &mut lin0);
                 continue;
             }
             if te < t1 - 1e-13 * (1.0 + t) {
                 // Retake the step up to the event.
                 let s2 = te - t;
-                ros2_step(
-                    t,
-                    s2,
-                    &y,
-                    &f0,
-                    &jac,
-                    &mut work,
-                    &mut y1,
-                    &mut err,
-                    |tt, yy, dd| model.rhs(tt, yy, dd, None),
-                );
-                let e2 = error_norm(&model, &y, &y1, &err, rtol);
+                let e2 = model.trial_step(t, s2, &y, &f0, &lin0.jac, &mut work, &mut y1, &mut err);
                 if !(e2 <= 1.0) {
                     model.c.steps_rejected += 1;
                     tau = 0.5 * s2;
                     continue;
                 }
-                model.rhs(te, &y1, &mut f1, Some(&mut jac_dummy));
+                model.rhs(te, &y1, &mut f1, Some(&mut lin1));
                 model.c.steps_to_events += 1;
                 out.sample(&mut model, t, &y, &y1, &f0, &f1, s2, te);
                 accept(&mut model, s2);
                 t = te;
                 y.copy_from_slice(&y1);
-                model.flip_or_release(k, t, &mut y);
-                model.rebuild_lists();
-                model.rhs(t, &y, &mut f0, Some(&mut jac));
+                std::mem::swap(&mut f0, &mut f1);
+                std::mem::swap(&mut lin0, &mut lin1);
+                model.event_and_update(k, t, &mut y, &mut f0, &mut lin0);
                 tau = tau_prop.max(s2);
                 continue;
             }
@@ -863,21 +891,15 @@ pub fn simulate_with(
         accept(&mut model, step);
         t = t1;
         y.copy_from_slice(&y1);
-        let mut changed = false;
+        std::mem::swap(&mut f0, &mut f1);
+        std::mem::swap(&mut lin0, &mut lin1);
         if let Some((_, k)) = first {
-            model.flip_or_release(k, t, &mut y);
-            changed = true;
+            model.event_and_update(k, t, &mut y, &mut f0, &mut lin0);
         }
         if hits_pos {
             process_positional(&mut model, t, &mut y);
-            changed = true;
-        }
-        if changed {
             model.rebuild_lists();
-            model.rhs(t, &y, &mut f0, Some(&mut jac));
-        } else {
-            std::mem::swap(&mut f0, &mut f1);
-            std::mem::swap(&mut jac, &mut jac_dummy);
+            model.rhs(t, &y, &mut f0, Some(&mut lin0));
         }
         if y.iter().any(|x| !x.is_finite()) {
             return Err(DynamicsError::Integrator {
@@ -944,12 +966,224 @@ fn process_positional(model: &mut Model, t: f64, y: &mut [f64]) {
     model.rebuild_lists();
 }
 
+/// The two ends of an accepted step: the data of its cubic Hermite
+/// interpolant (dense output and event location).
+struct StepEnds<'s> {
+    /// Step start, s.
+    t0_s: f64,
+    /// Step size, s.
+    tau_s: f64,
+    y0: &'s [f64],
+    y1: &'s [f64],
+    f0: &'s [f64],
+    f1: &'s [f64],
+}
+
+impl StepEnds<'_> {
+    /// Component i of the interpolant at the step fraction s ∈ [0, 1].
+    fn interp(&self, s: f64, i: usize) -> f64 {
+        hermite(
+            s, self.tau_s, self.y0[i], self.f0[i], self.y1[i], self.f1[i],
+        )
+    }
+}
+
+/// The interior extremum of a clearance over a step, on its cubic model:
+/// the Hermite cubic of z2 (values `z0`, `z1`, slopes `v0`, `v1`, step
+/// `tau_s`) plus the rest of the clearance `c − z2` (chamfer rise and, for
+/// a rolling particle, −h*(0) of its turning orientation) varying linearly
+/// from `c0 − z0` to `c1 − z1`. Returns the step fraction s ∈ (0, 1) and
+/// the model value of the interior maximum of `sign·c` (sign = −1: the
+/// minimum of c), or None when `sign·c` has no interior maximum.
+#[allow(clippy::too_many_arguments)]
+fn clearance_extremum(
+    sign: f64,
+    tau_s: f64,
+    z0: f64,
+    v0: f64,
+    z1: f64,
+    v1: f64,
+    c0: f64,
+    c1: f64,
+) -> Option<(f64, f64)> {
+    // c(s) = a3·s³ + a2·s² + a1·s + c0 (Hermite basis expanded; dz first
+    // to avoid cancellation of the ~mm heights).
+    let dz = z1 - z0;
+    let a3 = -2.0 * dz + tau_s * (v0 + v1);
+    let a2 = 3.0 * dz - tau_s * (2.0 * v0 + v1);
+    let a1 = tau_s * v0 + (c1 - z1) - (c0 - z0);
+    let eval = |s: f64| ((a3 * s + a2) * s + a1) * s + c0;
+    // Roots of c'(s) = 3a3·s² + 2a2·s + a1, in the cancellation-free form.
+    let disc = a2 * a2 - 3.0 * a3 * a1;
+    if !(disc >= 0.0) {
+        return None;
+    }
+    let q = -(a2 + a2.signum() * disc.sqrt());
+    if q == 0.0 {
+        return None;
+    }
+    let roots = [q / (3.0 * a3), a1 / q];
+    roots
+        .into_iter()
+        .filter(|s| *s > 0.0 && *s < 1.0 && sign * (6.0 * a3 * s + 2.0 * a2) < 0.0)
+        .map(|s| (s, eval(s)))
+        .max_by(|a, b| (sign * a.1).total_cmp(&(sign * b.1)))
+}
+
 impl Model<'_> {
-    fn flip_or_release(&mut self, k: usize, t: f64, y: &mut [f64]) {
+    /// One ROS2 trial step of size `tau_s` from `(t, y)`: writes `y1` and
+    /// the error estimate `err`, returns the scaled error norm (≤ 1: accept).
+    #[allow(clippy::too_many_arguments)]
+    fn trial_step(
+        &mut self,
+        t: f64,
+        tau_s: f64,
+        y: &[f64],
+        f0: &[f64],
+        jac: &StructuredJacobian,
+        work: &mut Ros2Work,
+        y1: &mut [f64],
+        err: &mut [f64],
+    ) -> f64 {
+        ros2_step(t, tau_s, y, f0, jac, work, y1, err, |tt, yy, dd| {
+            self.rhs(tt, yy, dd, None)
+        });
+        error_norm(self, y, y1, err, self.cfg.rtol)
+    }
+
+    /// The first time, as a fraction s ∈ [0, 1] of the step `ends`, at
+    /// which particle k's contact or hold event fires (see
+    /// [`Self::event_state`]), or None; `c0`, `c1` are its clearances at the
+    /// step ends.
+    ///
+    /// Two cases fire: the clearance is past its threshold at the step end,
+    /// or it crosses the threshold and comes back inside the step (a
+    /// grazing contact or a lift-off shorter than the step). The second is
+    /// invisible at the step ends, and missing it is an error of first
+    /// order in the step size (the particle keeps the wrong motion type for
+    /// the excursion); counted in [`Counters::interior_events`] (test 1:
+    /// about one run in 24 has one at rtol 1e-5). It is found at the
+    /// interior extremum of the clearance's
+    /// cubic model ([`clearance_extremum`]) and confirmed with the exact
+    /// event function there. The first crossing is then bisected on the
+    /// step's Hermite interpolant.
+    fn first_event_in_step(&mut self, k: usize, ends: &StepEnds, c0: f64, c1: f64) -> Option<f64> {
+        let motion = self.slots[k].st.motion;
+        if motion != Motion::Held && !self.cfg.effects.rolling {
+            return None;
+        }
+        let hyst = self.slots[k].st.hysteresis_m;
+        // The same thresholds as `event_state`.
+        let fires = |c: f64| match motion {
+            Motion::Held => c >= 0.0,
+            Motion::Carried => c < -hyst,
+            Motion::Rolling => c > hyst,
+        };
+        // Signed distance to the threshold, < 0 (≤ 0 when held) once fired.
+        let margin = |c: f64| match motion {
+            Motion::Held => -c,
+            Motion::Carried => c + hyst,
+            Motion::Rolling => hyst - c,
+        };
+        let sign = if motion == Motion::Carried { -1.0 } else { 1.0 };
+        let (t, tau) = (ends.t0_s, ends.tau_s);
+        // (s, margin) of a fired point.
+        let mut hi = if fires(c1) {
+            Some((1.0, margin(c1)))
+        } else {
+            None
+        };
+        let (z0, z1) = (ends.y0[0], ends.y1[0]);
+        if let Some((s, c_model)) =
+            clearance_extremum(sign, tau, z0, ends.f0[0], z1, ends.f1[0], c0, c1)
+        {
+            if fires(c_model) {
+                let (c, fired) =
+                    self.event_state(k, t + s * tau, ends.interp(s, 0), ends.interp(s, 3 + k));
+                if fired {
+                    if hi.is_none() {
+                        self.c.interior_events += 1;
+                    }
+                    hi = Some((s, margin(c)));
+                }
+            }
+        }
+        let (mut hi, mut g_hi) = hi?;
+        let (c_start, fired0) = self.event_state(k, t, z0, ends.y0[3 + k]);
+        if fired0 {
+            return Some(0.0);
+        }
+        // Illinois (regula falsi) on the margin, keeping the bracket
+        // "lo not fired, hi fired"; ends when the bracket is below 1e-13 s
+        // or the fired point is within EVENT_TOL_M of the threshold.
+        let (mut lo, mut g_lo) = (0.0_f64, margin(c_start));
+        let mut side = 0;
+        for _ in 0..100 {
+            if (hi - lo) * tau < 1e-13 || g_hi > -EVENT_TOL_M {
+                break;
+            }
+            let mut mid = if g_lo > g_hi {
+                lo + (hi - lo) * g_lo / (g_lo - g_hi)
+            } else {
+                0.5 * (lo + hi)
+            };
+            if !(mid > lo && mid < hi) {
+                mid = 0.5 * (lo + hi);
+            }
+            let (c, fired) = self.event_state(
+                k,
+                t + mid * tau,
+                ends.interp(mid, 0),
+                ends.interp(mid, 3 + k),
+            );
+            if fired {
+                hi = mid;
+                g_hi = margin(c);
+                if side == -1 {
+                    g_lo *= 0.5;
+                }
+                side = -1;
+            } else {
+                lo = mid;
+                g_lo = margin(c);
+                if side == 1 {
+                    g_hi *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        Some(hi)
+    }
+
+    /// Processes particle k's contact or hold event at time t and brings
+    /// `f`, `lin` (the right-hand side and linearisation at (t, y) before
+    /// the event) up to date for the state after it.
+    ///
+    /// A contact flip changes neither the active list nor particle k's
+    /// force: the anchor rotation is the rotation at t, so the orientation,
+    /// curve, gap and ż2 are the same under either motion type (equal up
+    /// to rounding), and only k's rolling rate dΦ_k/dt, its ∂/∂z2 and its
+    /// event clearance change; those three entries are patched from the
+    /// flip's own force evaluation instead of re-evaluating every particle.
+    /// An inlet-hold release changes the lists and the force law (edge gap
+    /// → local gap), so it re-evaluates the whole right-hand side.
+    fn event_and_update(
+        &mut self,
+        k: usize,
+        t: f64,
+        y: &mut [f64],
+        f: &mut [f64],
+        lin: &mut Linearisation,
+    ) {
         if self.slots[k].st.motion == Motion::Held {
             self.release_held(k, t, y);
+            self.rebuild_lists();
+            self.rhs(t, y, f, Some(lin));
         } else {
-            self.flip_contact(k, t, y);
+            let p = self.flip_contact(k, t, y);
+            f[3 + k] = p.phi_dot;
+            lin.jac.dphi_dz[k] = p.dphi_dz;
+            lin.clearance_m[k] = p.clearance_m;
         }
     }
 }

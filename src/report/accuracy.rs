@@ -23,6 +23,7 @@
 //!   against the finest grid, for the same particle tracks.
 
 use super::stats::Summary;
+use super::ReportFileError;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -30,22 +31,9 @@ use std::path::{Path, PathBuf};
 /// Errors of the accuracy study.
 #[derive(Debug, thiserror::Error)]
 pub enum AccuracyError {
-    /// Writing a file failed.
-    #[error("cannot write {path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// Drawing the plot failed.
-    #[error("cannot draw {path}: {reason}")]
-    Plot {
-        /// The image.
-        path: PathBuf,
-        /// The cause.
-        reason: String,
-    },
+    /// Writing a file or drawing the plot failed.
+    #[error(transparent)]
+    File(#[from] ReportFileError),
     /// A stage failed while measuring a knob.
     #[error("accuracy knob {knob}: {reason}")]
     Stage {
@@ -510,10 +498,7 @@ pub fn write_accuracy(
     rows: &[KnobRow],
     preamble: &str,
 ) -> Result<String, AccuracyError> {
-    let io = |p: &Path| {
-        let path = p.to_owned();
-        move |source| AccuracyError::Io { path, source }
-    };
+    let io = ReportFileError::io;
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let table = markdown_table(rows);
     let png = dir.join("accuracy.png");
@@ -535,10 +520,7 @@ pub fn write_accuracy(
 fn draw_accuracy_png(path: &Path, rows: &[KnobRow]) -> Result<(), AccuracyError> {
     use plotters::prelude::*;
     super::plot::init_fonts();
-    let err = |e: String| AccuracyError::Plot {
-        path: path.to_owned(),
-        reason: e,
-    };
+    let err = ReportFileError::plot(path);
     // The references (error 0) cannot sit on a log axis: they are in the
     // table only.
     let pts: Vec<(&str, f64, f64, &str)> = rows
@@ -650,15 +632,19 @@ mod tests {
         assert!(rows[0].note.contains("no FE ladder file"));
     }
 
+    /// The rows read from one ladder file `name` holding `json`.
+    fn rows_of_ladder_file(name: &str, json: &str) -> Vec<KnobRow> {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join(name), json).unwrap();
+        fe_ladder_rows(dir.path())
+    }
+
     #[test]
     fn ladder_file_fields_are_read() {
-        let dir = tempfile::tempdir().unwrap();
-        std::fs::write(
-            dir.path().join("ladder-sphere.json"),
+        let rows = rows_of_ladder_file(
+            "ladder-sphere.json",
             r#"{"levels":[{"level":"draft","wall_time_s":3.5,"rel_error_vs_fine":0.04},{"level":"fine","wall_time_s":40.0,"rel_error_vs_fine":0.0}]}"#,
-        )
-        .unwrap();
-        let rows = fe_ladder_rows(dir.path());
+        );
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[0].setting, "draft");
         assert_eq!(rows[0].error, Some(0.04));
@@ -667,13 +653,10 @@ mod tests {
 
     #[test]
     fn ladder_runs_with_error_arrays_take_the_largest() {
-        let dir = tempfile::tempdir().unwrap();
-        std::fs::write(
-            dir.path().join("ladder-freefem.json"),
+        let rows = rows_of_ladder_file(
+            "ladder-freefem.json",
             r#"{"backend":"freefem","runs":[{"level":"draft","material":"copper","wall_s":16.8,"err_vs_finest":[null,0.05,-0.07,0.01]}]}"#,
-        )
-        .unwrap();
-        let rows = fe_ladder_rows(dir.path());
+        );
         assert_eq!(rows.len(), 1);
         assert_eq!(rows[0].setting, "draft (copper)");
         assert_eq!(rows[0].error, Some(0.07));

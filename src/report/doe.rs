@@ -9,6 +9,7 @@
 //! [`crate::scene::pipeline`], driven by `tribo doe`.
 
 use super::stats::{kde, MeanInterval, Summary};
+use super::ReportFileError;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -20,22 +21,9 @@ pub const CONFIDENCE: f64 = 0.95;
 /// Errors writing a DOE report.
 #[derive(Debug, thiserror::Error)]
 pub enum DoeError {
-    /// Writing a file failed.
-    #[error("cannot write {path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// Drawing a plot failed.
-    #[error("cannot draw {path}: {reason}")]
-    Plot {
-        /// The image.
-        path: PathBuf,
-        /// The cause.
-        reason: String,
-    },
+    /// Writing a file or drawing a plot failed.
+    #[error(transparent)]
+    File(#[from] ReportFileError),
     /// No run to report.
     #[error("the design produced no successful run; see the errors above")]
     Empty,
@@ -56,6 +44,29 @@ pub fn invariants_hold(r: &RunRecord) -> bool {
         && r.momentum_relative_error <= MOMENTUM_TOL
 }
 
+/// The factors of a design point (SPEC §2.5): n_p, v_T, F_g. Flattened
+/// into the JSON of [`RunRecord`] and [`PointSummary`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DesignFactors {
+    /// n_p.
+    pub n_particles: usize,
+    /// v_T, m/s.
+    pub v_t_m_per_s: f64,
+    /// F_g, N.
+    pub f_g_n: f64,
+}
+
+impl DesignFactors {
+    /// Bit-exact key of the factor values (for grouping design points).
+    fn key(&self) -> [u64; 3] {
+        [
+            self.n_particles as u64,
+            self.v_t_m_per_s.to_bits(),
+            self.f_g_n.to_bits(),
+        ]
+    }
+}
+
 /// Everything a DOE report needs from one run (one scene, one seed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
@@ -63,12 +74,9 @@ pub struct RunRecord {
     pub scene: String,
     /// Seed of this repeat.
     pub seed: u64,
-    /// n_p.
-    pub n_particles: usize,
-    /// v_T, m/s.
-    pub v_t_m_per_s: f64,
-    /// F_g, N.
-    pub f_g_n: f64,
+    /// n_p, v_T, F_g.
+    #[serde(flatten)]
+    pub factors: DesignFactors,
     /// F_N over the statistics window (uniform output times), N.
     pub fn_n: Summary,
     /// h0 over the statistics window, m.
@@ -161,20 +169,16 @@ impl Factor {
     /// The factor's value in a run.
     pub fn value(self, r: &RunRecord) -> f64 {
         match self {
-            Factor::NParticles => r.n_particles as f64,
-            Factor::VT => r.v_t_m_per_s,
-            Factor::FG => r.f_g_n,
+            Factor::NParticles => r.factors.n_particles as f64,
+            Factor::VT => r.factors.v_t_m_per_s,
+            Factor::FG => r.factors.f_g_n,
         }
     }
 }
 
 /// Key of a design point's factor values (bit-exact, for grouping).
 fn point_key(r: &RunRecord) -> [u64; 3] {
-    [
-        r.n_particles as u64,
-        r.v_t_m_per_s.to_bits(),
-        r.f_g_n.to_bits(),
-    ]
+    r.factors.key()
 }
 
 /// For one factor: the design points whose other two factors equal the
@@ -224,12 +228,9 @@ pub fn factor_levels(runs: &[RunRecord], f: Factor) -> Vec<(f64, Vec<String>)> {
 pub struct PointSummary {
     /// Scene name.
     pub scene: String,
-    /// n_p.
-    pub n_particles: usize,
-    /// v_T, m/s.
-    pub v_t_m_per_s: f64,
-    /// F_g, N.
-    pub f_g_n: f64,
+    /// n_p, v_T, F_g.
+    #[serde(flatten)]
+    pub factors: DesignFactors,
     /// Number of seeds that ran.
     pub seeds: usize,
     /// Mean F_N across seeds (t-interval), N.
@@ -259,9 +260,7 @@ pub fn point_summaries(runs: &[RunRecord]) -> Vec<PointSummary> {
             };
             PointSummary {
                 scene: name.clone(),
-                n_particles: rs[0].n_particles,
-                v_t_m_per_s: rs[0].v_t_m_per_s,
-                f_g_n: rs[0].f_g_n,
+                factors: rs[0].factors,
                 seeds: rs.len(),
                 mean_fn_n: MeanInterval::t_interval(&col(&|r| Some(r.fn_n.mean)), CONFIDENCE),
                 mean_h0_m: MeanInterval::t_interval(&col(&|r| Some(r.h0_m.mean)), CONFIDENCE),
@@ -315,10 +314,7 @@ pub fn write_report(
     if runs.is_empty() {
         return Err(DoeError::Empty);
     }
-    let io = |path: &Path| {
-        let path = path.to_owned();
-        move |source| DoeError::Io { path, source }
-    };
+    let io = ReportFileError::io;
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let points = point_summaries(runs);
     let mut files = ReportFiles {
@@ -427,9 +423,9 @@ pub fn write_report(
             test_section,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             p.scene,
-            p.n_particles,
-            fmt_value(p.v_t_m_per_s),
-            fmt_value(p.f_g_n),
+            p.factors.n_particles,
+            fmt_value(p.factors.v_t_m_per_s),
+            fmt_value(p.factors.f_g_n),
             p.seeds,
             ci(&p.mean_fn_n, 1.0, 2),
             ci(&p.mean_h0_m, 1e3, 4),
@@ -549,9 +545,9 @@ pub fn runs_csv(runs: &[RunRecord]) -> String {
             "{},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{},{:e},\"{}\",{}",
             r.scene,
             r.seed,
-            r.n_particles,
-            r.v_t_m_per_s,
-            r.f_g_n,
+            r.factors.n_particles,
+            r.factors.v_t_m_per_s,
+            r.factors.f_g_n,
             r.fn_n.mean,
             r.fn_n.std,
             r.fn_n.min,
@@ -589,13 +585,6 @@ fn fmt_value(v: f64) -> String {
     }
 }
 
-fn plot_err(path: &Path) -> impl Fn(String) -> DoeError + '_ {
-    move |reason| DoeError::Plot {
-        path: path.to_owned(),
-        reason,
-    }
-}
-
 /// Violin + box plots of the three quantities over the levels of `f`.
 fn draw_factor_png(
     path: &Path,
@@ -605,7 +594,7 @@ fn draw_factor_png(
 ) -> Result<(), DoeError> {
     use plotters::prelude::*;
     super::plot::init_fonts();
-    let err = plot_err(path);
+    let err = ReportFileError::plot(path);
     let root = BitMapBackend::new(path, (1500, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let panels = root.split_evenly((1, 3));
@@ -719,7 +708,7 @@ fn draw_factor_png(
 fn draw_topography_png(path: &Path, points: &[PointSummary]) -> Result<(), DoeError> {
     use plotters::prelude::*;
     super::plot::init_fonts();
-    let err = plot_err(path);
+    let err = ReportFileError::plot(path);
     let root = BitMapBackend::new(path, (1200, 480)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let panels = root.split_evenly((1, 2));
@@ -818,9 +807,11 @@ mod tests {
         RunRecord {
             scene: scene.into(),
             seed,
-            n_particles: n,
-            v_t_m_per_s: v,
-            f_g_n: f,
+            factors: DesignFactors {
+                n_particles: n,
+                v_t_m_per_s: v,
+                f_g_n: f,
+            },
             fn_n: s,
             h0_m: s,
             h0dot_m_per_s: s,

@@ -10,8 +10,10 @@
 //! * `timeseries.csv`, `summary.json` (dynamics, format of
 //!   [`crate::dynamics::output`]); `particles.npy` + `particles.json` with
 //!   `particle_histories`; `timeseries.png` with `plots`;
-//! * with `topography`: `depth.npy`, `depth.vti`, `topography.json`, and
-//!   `depth.png` with `plots`;
+//! * with `topography`: `topography.json` (maximum depth, processed area,
+//!   grid), `depth.png` with `plots`, and the depth-map data `depth.npy` +
+//!   `depth.vti` when [`RunOptions::depth_map_files`] (default; `tribo doe`
+//!   leaves them out unless `--depth-maps`);
 //! * `scene-summary.json`: the scene, the effects that ran, the library
 //!   (labelled analytic where it is), the headline numbers and every file.
 
@@ -20,7 +22,7 @@ use super::{Effect, Scene};
 use crate::curves::eval::CurveTable;
 use crate::dynamics::output::{self, RunProvenance};
 use crate::dynamics::{DynamicsError, SimResult};
-use crate::report::doe::{RunRecord, RunSamples};
+use crate::report::doe::{DesignFactors, RunRecord, RunSamples};
 use crate::report::stats::Summary;
 use crate::topography::{DepthMap, TopographyError};
 use std::path::{Path, PathBuf};
@@ -91,6 +93,12 @@ pub struct RunOptions {
     pub fe_jobs: usize,
     /// Caller description recorded in the provenance.
     pub command: String,
+    /// With `topography`: also write the depth-map data files `depth.npy`
+    /// and `depth.vti` (tens of MB at the default resolution). Without,
+    /// only `topography.json` (maximum depth, processed area, grid) and,
+    /// with `plots`, `depth.png` are written. `tribo run` keeps them,
+    /// `tribo doe` leaves them out unless `--depth-maps`.
+    pub depth_map_files: bool,
 }
 
 impl Default for RunOptions {
@@ -100,6 +108,7 @@ impl Default for RunOptions {
             run_fe_with: None,
             fe_jobs: 2,
             command: "tribo".into(),
+            depth_map_files: true,
         }
     }
 }
@@ -136,12 +145,21 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> PipelineError + '_ {
 
 /// Resolves the library; with `opts.run_fe_with` a missing FE library is
 /// computed first by running the printed commands (cached jobs are reused
-/// by `fe-run`).
+/// by `fe-run`), and a sphere's missing FE job pair is run in this process
+/// through the cached runner ([`super::sphere_fe`]).
 pub fn resolve_library(
     scene: &Scene,
     particle: &crate::particle::Particle,
     opts: &RunOptions,
 ) -> Result<ResolvedLibrary, PipelineError> {
+    if let resolve::LibraryChoice::SphereFe(_) =
+        resolve::library_choice(scene, particle, &opts.root)?
+    {
+        let run_jobs = opts.run_fe_with.is_some().then_some(opts.fe_jobs);
+        return Ok(super::sphere_fe::library(
+            scene, particle, &opts.root, run_jobs,
+        )?);
+    }
     match resolve::library(scene, particle, &opts.root, opts.fe_jobs) {
         Err(ResolveError::FeMissing { commands, .. }) if opts.run_fe_with.is_some() => {
             let exe = opts.run_fe_with.as_deref().unwrap_or(Path::new("tribo"));
@@ -216,7 +234,18 @@ pub fn run_scene(
         tribo_version: env!("CARGO_PKG_VERSION").into(),
         command: opts.command.clone(),
     };
-    let dyn_summary = write_dynamics(&sim, out_dir, provenance, scene, &mut files)?;
+    let selected = output::OutputFiles {
+        histories: fx.contains(Effect::ParticleHistories),
+        plots: fx.contains(Effect::Plots),
+    };
+    let (dyn_summary, written) =
+        output::write_selected_outputs(&sim, out_dir, provenance, selected).map_err(|cause| {
+            PipelineError::Dynamics {
+                scene: name.clone(),
+                cause,
+            }
+        })?;
+    files.extend(written);
 
     let mut depth = None;
     let mut topo_wall = 0.0;
@@ -238,14 +267,14 @@ pub fn run_scene(
         )
         .map_err(topo_err)?;
         topo_wall = t0.elapsed().as_secs_f64();
-        for (file, w) in [
-            (
-                "depth.npy",
-                DepthMap::write_npy as fn(&DepthMap, &Path) -> Result<(), TopographyError>,
-            ),
-            ("depth.vti", DepthMap::write_vti),
-            ("topography.json", DepthMap::write_summary_json),
-        ] {
+        type Writer = fn(&DepthMap, &Path) -> Result<(), TopographyError>;
+        let mut writers: Vec<(&str, Writer)> = Vec::with_capacity(3);
+        if opts.depth_map_files {
+            writers.push(("depth.npy", DepthMap::write_npy));
+            writers.push(("depth.vti", DepthMap::write_vti));
+        }
+        writers.push(("topography.json", DepthMap::write_summary_json));
+        for (file, w) in writers {
             let p = out_dir.join(file);
             w(&map, &p).map_err(topo_err)?;
             files.push(p);
@@ -293,6 +322,7 @@ pub fn run_scene(
             "description": lib.library.provenance.description,
             "particle": particle.name,
             "particle_hash": particle.hash,
+            "fe_orientations": fe_orientations(&lib),
         },
         "dynamics": {
             "mean_fn_n": dyn_summary.fn_n.mean,
@@ -318,74 +348,18 @@ pub fn run_scene(
     Ok(run)
 }
 
-/// Writes the dynamics outputs of the scene: always `timeseries.csv` and
-/// `summary.json`; `particles.npy`/`.json` only with `particle_histories`;
-/// `timeseries.png` only with `plots`. (A wrapper around the public pieces
-/// of [`crate::dynamics::output`], whose `write_outputs` always plots.)
-fn write_dynamics(
-    sim: &SimResult,
-    dir: &Path,
-    provenance: RunProvenance,
-    scene: &Scene,
-    files: &mut Vec<PathBuf>,
-) -> Result<output::Summary, PipelineError> {
-    let fx = &scene.effects;
-    let ts = &sim.timeseries;
-    let mut csv = String::with_capacity(ts.t_s.len() * 80);
-    csv.push_str("t_s,h0_m,h0dot_m_per_s,fn_n,n_loaded\n");
-    for i in 0..ts.t_s.len() {
-        csv.push_str(&format!(
-            "{:.9e},{:.12e},{:.9e},{:.9e},{}\n",
-            ts.t_s[i], ts.h0_m[i], ts.h0dot_m_per_s[i], ts.fn_n[i], ts.n_loaded[i]
-        ));
+/// FE orientations behind a library: `provenance.details.fe_orientations`
+/// where the library states it (a sphere's: 1), else the number of
+/// orientations of an FE library; None for an analytic one.
+pub fn fe_orientations(lib: &ResolvedLibrary) -> Option<u64> {
+    let p = &lib.library.provenance;
+    if p.source != "fe" {
+        return None;
     }
-    let p = dir.join("timeseries.csv");
-    crate::util::atomic_write(&p, csv.as_bytes()).map_err(io_err(&p))?;
-    files.push(p);
-    if fx.contains(Effect::ParticleHistories) {
-        let nc = output::HISTORY_COLUMNS.len();
-        let mut data = Vec::with_capacity(sim.histories.len() * nc);
-        for s in &sim.histories {
-            data.extend_from_slice(&[s.t_s, s.particle as f64, s.x_m, s.y_m]);
-            data.extend_from_slice(&s.r_body);
-            for i in 0..3 {
-                for j in 0..3 {
-                    data.push(s.rot_body_to_world[(i, j)]);
-                }
-            }
-            data.extend_from_slice(&[s.lambda, s.f_n, s.f_load_n, s.dz2_m]);
-        }
-        let p = dir.join("particles.npy");
-        crate::util::atomic_write(&p, &output::npy_bytes(&data, sim.histories.len(), nc))
-            .map_err(io_err(&p))?;
-        files.push(p);
-        let p = dir.join("particles.json");
-        let meta = serde_json::json!({
-            "format": "tribo-particle-histories/1",
-            "file": "particles.npy",
-            "layout": "long format, time-major: one row per (output time, particle)",
-            "columns": output::HISTORY_COLUMNS,
-            "units": "SI (s, m, N); R = rotation body -> world, row-major; r = R^T e_z (body frame)",
-            "n_particles": sim.config.n_particles,
-            "n_rows": sim.histories.len(),
-            "load_in_python": "np.load('particles.npy')",
-        });
-        crate::util::atomic_write_json(&p, &meta).map_err(io_err(&p))?;
-        files.push(p);
-    }
-    let s = output::summary(sim, provenance);
-    let p = dir.join("summary.json");
-    crate::util::atomic_write_json(&p, &s).map_err(io_err(&p))?;
-    files.push(p);
-    if fx.contains(Effect::Plots) {
-        let p = dir.join("timeseries.png");
-        output::plot_timeseries(sim, &p).map_err(|cause| PipelineError::Dynamics {
-            scene: scene.name.clone(),
-            cause,
-        })?;
-        files.push(p);
-    }
-    Ok(s)
+    p.details
+        .get("fe_orientations")
+        .and_then(|v| v.as_u64())
+        .or(Some(lib.library.orientations.len() as u64))
 }
 
 impl SceneRun {
@@ -411,9 +385,11 @@ impl SceneRun {
         let rec = RunRecord {
             scene: self.scene.name.clone(),
             seed: self.scene.seed,
-            n_particles: o.n_particles,
-            v_t_m_per_s: o.v_t_m_per_s,
-            f_g_n: o.f_g_n,
+            factors: DesignFactors {
+                n_particles: o.n_particles,
+                v_t_m_per_s: o.v_t_m_per_s,
+                f_g_n: o.f_g_n,
+            },
             fn_n,
             h0_m: h0,
             h0dot_m_per_s: h0dot,

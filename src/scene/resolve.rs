@@ -11,6 +11,9 @@
 //!   project root, checked for the particle hash and the number of extra
 //!   orientation pairs. When it is missing the error gives the exact
 //!   `tribo fe-prepare … && tribo fe-run …` commands ([`FeCommands`]).
+//!   For a sphere (`kind = "sphere"`) `"fe"` means ONE job pair (copper +
+//!   steel) of the rigid sphere, whose curve every support direction
+//!   carries ([`super::sphere_fe`]: "1 FE orientation (sphere)").
 //! * absent: [`super::DEFAULT_LIBRARY`] for the example particle with the
 //!   SPEC materials, the full plastic model and no extra pairs (or, when
 //!   that file is missing, the FE pipeline's library if it exists; if
@@ -67,6 +70,30 @@ pub enum ResolveError {
         library: PathBuf,
         /// The commands that produce it.
         commands: FeCommands,
+    },
+    /// The sphere's FE job pair could not be planned, run or post-processed.
+    #[error("scene {scene}: the sphere's FE job pair: {reason}")]
+    SphereFe {
+        /// Scene name.
+        scene: String,
+        /// What failed (solver missing, job failed, …) and where to look.
+        reason: String,
+    },
+    /// The sphere's FE job pair has no cached result yet.
+    #[error(
+        "scene {scene}: the sphere's FE curve (1 FE orientation: one copper and one steel job) \
+         is not computed yet: job(s) {} have no result in {}. Run the scene with \
+         `tribo run <scene file> --out <dir> --run-fe` (two FE jobs, cached by content)",
+        jobs.join(", "),
+        cache.display()
+    )]
+    SphereFeMissing {
+        /// Scene name.
+        scene: String,
+        /// Ids of the jobs without a result.
+        jobs: Vec<String>,
+        /// The cache folder searched.
+        cache: PathBuf,
     },
     /// The scene asks for something the FE pipeline cannot do.
     #[error("scene {scene}: {reason}")]
@@ -233,6 +260,9 @@ pub enum LibraryChoice {
     /// The FE pipeline's library at this path; when it is missing, the
     /// commands write it to the second path if given (the shipped default).
     Fe(PathBuf, Option<PathBuf>),
+    /// A sphere's FE library: one job pair, written to this path
+    /// ([`super::sphere_fe`]).
+    SphereFe(PathBuf),
 }
 
 /// Decides where the library comes from (module docs); `root` is the
@@ -268,15 +298,10 @@ pub fn library_choice(
     match scene.curves.library.as_deref() {
         Some("analytic") => Ok(LibraryChoice::Analytic),
         Some("fe") => {
-            if scene.particle.kind == ParticleKind::Sphere {
-                return Err(ResolveError::Unsupported {
-                    scene: scene.name.clone(),
-                    reason: "the FE pipeline takes mesh particles; for a sphere use \
-                             library = \"analytic\", or kind = \"mesh\" with a sphere STL"
-                        .into(),
-                });
-            }
             need_fe_compatible("the FE pipeline")?;
+            if scene.particle.kind == ParticleKind::Sphere {
+                return Ok(LibraryChoice::SphereFe(fe_path()));
+            }
             Ok(LibraryChoice::Fe(fe_path(), None))
         }
         Some(path) => Ok(LibraryChoice::File(rooted(root, Path::new(path)))),
@@ -295,11 +320,8 @@ pub fn library_choice(
                     Ok(LibraryChoice::Fe(fe, None))
                 }
             } else if scene.particle.kind == ParticleKind::Sphere {
-                Err(ResolveError::Unsupported {
-                    scene: scene.name.clone(),
-                    reason: "a sphere has no shipped library; set [curves] library = \"analytic\""
-                        .into(),
-                })
+                need_fe_compatible("the sphere's FE job pair")?;
+                Ok(LibraryChoice::SphereFe(fe_path()))
             } else {
                 need_fe_compatible("the FE pipeline")?;
                 Ok(LibraryChoice::Fe(fe_path(), None))
@@ -309,7 +331,9 @@ pub fn library_choice(
 }
 
 /// Loads or builds the scene's library. `fe_jobs` is used only in the
-/// commands of a [`ResolveError::FeMissing`].
+/// commands of a [`ResolveError::FeMissing`]. A sphere's FE library is
+/// built from its cached job pair and never runs a solver here
+/// ([`super::sphere_fe::library`] does with `run_jobs`).
 pub fn library(
     scene: &Scene,
     particle: &Particle,
@@ -317,6 +341,7 @@ pub fn library(
     fe_jobs: usize,
 ) -> Result<ResolvedLibrary, ResolveError> {
     match library_choice(scene, particle, root)? {
+        LibraryChoice::SphereFe(_) => super::sphere_fe::library(scene, particle, root, None),
         LibraryChoice::Analytic => analytic_library(scene, particle),
         LibraryChoice::File(path) => load_checked(scene, particle, &path, false),
         LibraryChoice::Fe(path, out) => {
@@ -332,7 +357,9 @@ pub fn library(
     }
 }
 
-fn load_checked(
+/// Loads the library file `path` and checks that it belongs to the scene's
+/// particle (and, with `check_extra`, its number of extra orientations).
+pub(super) fn load_checked(
     scene: &Scene,
     particle: &Particle,
     path: &Path,

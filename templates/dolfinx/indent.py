@@ -9,7 +9,7 @@
 #   block [-L, L]² × [-T, 0], fixed at its base z = -T, sides and top free; P2 displacement;
 #   small strain; J2 plasticity with radial return at the cell quadrature points and the
 #   consistent (algorithmic) tangent; laws: elastic | perfect_plastic (σ0) | johnson_cook
-#   (σ_y = A + B·ε_p^n, ε_p clamped at eps_clamp, local Newton bracketed in [0, Δp_perfect]).
+#   (σ_y = A + B·ε_p^n, local Newton in t = ε_p^n bracketed by the perfectly plastic Δp).
 #   Rigid indenter = lower-surface height field H(x, y) above its lowest point (origin), moved down
 #   by the depth d (displacement control). Frictionless penalty contact on the top face:
 #       gap g = H(x, y) − d − u_z  (x, y of the reference configuration),
@@ -70,7 +70,6 @@ CONTACT_HALF_WIDTH = {{ contact_half_width_mm }}  # C, mm (used when SPLIT_TOP)
 QUAD_DEG = 2                             # cell rule of the plastic state (4 points, as FreeFEM's qfV2)
 CONTACT_QUAD_DEG = 5                     # triangle rule on the top facets (7 points, as FreeFEM's qf5pT)
 REUSE = 0.3                              # keep the factorised tangent while ‖R‖ falls by this factor
-EPS_CLAMP = 1e-8                         # ε_p is clamped below at this value inside σ_y(ε_p)
 MISS = 1000.0                            # height where the indenter is absent, mm (1 m)
 
 
@@ -185,13 +184,10 @@ def eps_mandel(w):
 
 
 def yield_stress(p):
-    """σ_y(ε_p), MPa, and its slope dσ_y/dε_p."""
+    """σ_y(ε_p), MPa: σ0 + B·ε_p^n (Johnson–Cook) or σ0."""
     if LAW == 2:
-        pc = np.maximum(p, EPS_CLAMP)
-        sy = SIGMA0 + HARD_B * pc ** HARD_N
-        h = np.where(p > EPS_CLAMP, HARD_N * HARD_B * pc ** (HARD_N - 1.0), 0.0)
-        return sy, h
-    return np.full_like(p, SIGMA0), np.zeros_like(p)
+        return SIGMA0 + HARD_B * p ** HARD_N
+    return np.full_like(p, SIGMA0)
 
 
 def return_map(eps, epsp_n, p_n):
@@ -210,7 +206,7 @@ def return_map(eps, epsp_n, p_n):
     th[..., 0] = 1.0
     if LAW == 0:
         return sig_tr, n, th, epsp_n, p_n
-    sy_n, _ = yield_stress(p_n)
+    sy_n = yield_stress(p_n)
     f = q_tr - sy_n
     pl = f > 1e-10 * SIGMA0
     dp = np.zeros_like(p_n)
@@ -218,29 +214,39 @@ def return_map(eps, epsp_n, p_n):
         fp, qp, pn = f[pl], q_tr[pl], p_n[pl]
         if LAW == 1:
             dpp = fp / (3 * MU)
-            hslope = np.zeros_like(dpp)
+            hfac = np.ones_like(dpp)
         else:
-            lo = np.zeros_like(fp)
-            hi = fp / (3 * MU)                      # perfectly plastic value bounds Δp
-            dpp = 0.5 * hi
+            # Johnson–Cook: solve for t = ε_p^n (as the FreeFEM deck): the consistency condition
+            # φ(t) = q_tr − 3μ(t^(1/n) − ε_p,n) − σ0 − B·t has a finite slope even at first yield,
+            # where dσ_y/dε_p = nBε_p^(n−1) is infinite. Newton, bracketed by t(ε_p,n) and t of
+            # the perfectly plastic Δp. (An earlier version clamped ε_p at 1e-8 inside σ_y and
+            # took H = 0 below it: points that had just yielded got a perfectly plastic tangent,
+            # Newton stalled at ‖R‖ ~ 0.1–1 N and steel jobs cut steps where FreeFEM did not.)
+            inv_n = 1.0 / HARD_N
+            lo = pn ** HARD_N
+            hi = (pn + fp / (3 * MU)) ** HARD_N
+            t = 0.5 * (lo + hi)
             for _ in range(80):
-                sy, hs = yield_stress(pn + dpp)
-                phi = qp - 3 * MU * dpp - sy
-                lo = np.where(phi > 0, dpp, lo)
-                hi = np.where(phi <= 0, dpp, hi)
-                step = phi / (3 * MU + hs)
-                cand = dpp + step
+                phi = qp - 3 * MU * (t ** inv_n - pn) - SIGMA0 - HARD_B * t
+                lo = np.where(phi > 0, t, lo)
+                hi = np.where(phi <= 0, t, hi)
+                dphi = -3 * MU * inv_n * t ** (inv_n - 1.0) - HARD_B
+                cand = t - phi / dphi
                 bad = (cand <= lo) | (cand >= hi)
-                dpp = np.where(bad, 0.5 * (lo + hi), cand)
-                if np.max(np.abs(phi)) < 1e-12 * SIGMA0 or np.max(hi - lo) < 1e-16:
+                t = np.where(bad, 0.5 * (lo + hi), cand)
+                if np.max(np.abs(phi)) < 1e-12 * SIGMA0 or np.max(hi - lo) < 1e-300:
                     break
-            _, hslope = yield_stress(pn + dpp)
+            p_new = t ** inv_n
+            dpp = np.maximum(p_new - pn, 0.0)
+            # 3μ/(3μ + H) with H = nBt/ε_p, i.e. 3μ·ε_p/(3μ·ε_p + nBt) (→ 0 at first yield)
+            den = 3 * MU * p_new + HARD_N * HARD_B * t
+            hfac = np.where(den > 0, 3 * MU * p_new / np.where(den > 0, den, 1.0), 0.0)
         dp[pl] = dpp
         nn = s[pl] / s_norm[pl][:, None]
         n[pl] = nn
         ratio = 3 * MU * dpp / qp
         th[pl, 0] = 1.0 - ratio
-        th[pl, 1] = 3 * MU / (3 * MU + hslope) - ratio
+        th[pl, 1] = hfac - ratio
     sig = sig_tr - (2 * MU * math.sqrt(1.5) * dp)[..., None] * n
     epsp = epsp_n + (math.sqrt(1.5) * dp)[..., None] * n
     return sig, n, th, epsp, p_n + dp
