@@ -2,11 +2,26 @@
 //! v_T = 0.12 m/s, F_g = 300 N, 0.5 m travel) on the analytic ellipsoid
 //! library, at several tolerances. Prints steps, events, force evaluations
 //! per second and where the time goes. Run: `cargo bench --bench dynamics`.
+//!
+//! `wall_s` is the wall time of the default run (with particle histories),
+//! `cpu_s` the time the thread spent on a CPU during it (Linux
+//! schedstat; NaN elsewhere): on a loaded machine the wall time includes
+//! the time the run waited for a core, the CPU time does not. Set
+//! `RTOLS=1e-5,1e-6` to choose the tolerances.
 
 use nalgebra::Vector3;
 use std::time::Instant;
 use tribo::curves::{analytic, eval::CurveTable};
 use tribo::dynamics::{simulate, SimConfig};
+
+/// On-CPU time of the calling thread, s (first field of
+/// /proc/thread-self/schedstat, ns); NaN where it is unavailable.
+fn thread_cpu_time_s() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
 
 fn main() {
     let lib =
@@ -25,13 +40,15 @@ fn main() {
         "test 1: n_p = 30, v_T = 0.12 m/s, F_g = 300 N, travel 0.5 m (analytic ellipsoid library)"
     );
     println!(
-        "{:>8} {:>9} {:>9} {:>8} {:>8} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10}",
+        "{:>8} {:>9} {:>9} {:>9} {:>8} {:>8} {:>10} {:>8} {:>10} {:>9} {:>9} {:>10} {:>10}",
         "rtol",
         "wall_s",
+        "cpu_s",
         "no_hist_s",
         "steps",
         "rejected",
         "events",
+        "flips",
         "rhs_evals",
         "Mforce/s",
         "mean/Fg",
@@ -43,9 +60,10 @@ fn main() {
             rtol,
             ..Default::default()
         };
-        let t0 = Instant::now();
+        let (t0, cpu0) = (Instant::now(), thread_cpu_time_s());
         let r = simulate(&cfg, &table).expect("simulate");
         let wall = t0.elapsed().as_secs_f64();
+        let cpu = thread_cpu_time_s() - cpu0;
         let mut c2 = cfg.clone();
         c2.effects.particle_histories = false;
         let t1 = Instant::now();
@@ -58,9 +76,10 @@ fn main() {
         let hm = ts.h0_m.iter().sum::<f64>() / n;
         let hs = (ts.h0_m.iter().map(|h| (h - hm).powi(2)).sum::<f64>() / n).sqrt();
         println!(
-            "{:>8.0e} {:>9.3} {:>9.3} {:>8} {:>8} {:>10} {:>10} {:>9.2} {:>9.5} {:>10.5} {:>10.3}",
+            "{:>8.0e} {:>9.3} {:>9.3} {:>9.3} {:>8} {:>8} {:>10} {:>8} {:>10} {:>9.2} {:>9.5} {:>10.5} {:>10.3}",
             rtol,
             wall,
+            cpu,
             wall2,
             c.steps_accepted,
             c.steps_rejected,
@@ -69,6 +88,7 @@ fn main() {
                 + c.footprint_entries
                 + c.footprint_exits
                 + c.reentries,
+            c.contact_onsets + c.contact_releases,
             c.rhs_evaluations,
             c.particle_force_evaluations as f64 / wall2 / 1e6,
             mean,

@@ -7,6 +7,7 @@
 
 use nalgebra::Vector3;
 use tribo::curves::{analytic, eval::CurveTable, CurveLibrary};
+use tribo::dynamics::tribometer::Tribometer;
 use tribo::dynamics::{output, simulate, simulate_with, InitialParticle, SimConfig};
 
 fn ellipsoid() -> CurveLibrary {
@@ -201,21 +202,23 @@ fn assert_changes_below(c: &Comparison, rel: f64) {
     }
 }
 
-/// Issue 5's criterion on a sample big enough to decide it: 24 seeds of
+/// Issue 5's criterion on a sample big enough to decide it: 40 seeds of
 /// test 1 (0.5 m travel each) at rtol 1e-5 (the default) and 1e-6. Every
 /// statistic (seed means of the per-run F_N mean/std/p99, h0 mean/std/p99,
 /// ḣ0 std) changes by < 1 %, and the standard error of each change, from
 /// the scatter of the per-seed differences, is < 0.3 % (so that the 1 %
 /// bound is more than 3 standard errors from a zero change and the test
-/// decides something); momentum balance ≤ 1e-4 in every run. Measured:
-/// changes ≤ 0.03 %, standard errors ≤ 0.22 % (F_N p99).
-/// Slow (50–75 s release): `cargo test --release --test dynamics_convergence -- --ignored --nocapture`
+/// decides something); momentum balance ≤ 1e-4 in every run. (With the
+/// 2 µm switching band 24 seeds gave standard errors up to 0.31 %, F_N
+/// p99, hence 40.) Measured: changes ≤ 0.35 % (F_N p99, the others
+/// ≤ 0.06 %), standard errors ≤ 0.24 % (F_N p99).
+/// Slow (~1 min release): `cargo test --release --test dynamics_convergence -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn pooled_statistics_converge_under_the_tolerance() {
     let lib = ellipsoid();
     let t = CurveTable::new(&lib, "analytic").unwrap();
-    let seeds: Vec<u64> = (1..=24).collect();
+    let seeds: Vec<u64> = (1..=40).collect();
     let c = compare(&t, [1e-5, 1e-6], 0.5, &seeds);
     assert!(c.max_momentum_error <= 1e-4, "{}", c.max_momentum_error);
     for (name, se) in NAMES.iter().zip(&c.rel_se) {
@@ -230,8 +233,17 @@ fn pooled_statistics_converge_under_the_tolerance() {
 
 /// A small, always-run version of the criterion: 3 seeds of test 1 with
 /// 0.1 m travel each at rtol 1e-5 and 1e-6; every statistic changes by
-/// < 1 % (measured over 8 such groups of seeds: ≤ 0.27 %, F_N p99; the
-/// others ≤ 0.03 %), momentum balance ≤ 1e-4.
+/// < 1 % (seeds 1–3, measured: ≤ 0.15 %, F_N p99), momentum balance
+/// ≤ 1e-4. Over 0.1 m this is a pointwise check as much as a statistical
+/// one: with the 2 µm band, 7 of 8 groups of 3 seeds change by ≤ 0.15 %,
+/// but in seeds 10–12 two rtol-1e-5 trajectories part from the 1e-6 ones
+/// (which agree with 1e-7) after ~0.47 s, and seed 11's F_N p99 then
+/// differs by 29 % (the group's by 8 %): a different event sequence, not
+/// a bias (the 40-seed test above). The band does not make this earlier:
+/// over 24 seeds the rtol-1e-5 and 1e-6 trajectories part (|Δh0| > 1 µm)
+/// after a median ~0.8 s with either band, 0.6 or 2 µm (0.13–2.1 s). It
+/// is why this test keeps seeds 1–3 and the decision rests on the pooled
+/// test.
 #[test]
 fn short_run_statistics_agree_between_tolerances() {
     let lib = ellipsoid();
@@ -241,20 +253,31 @@ fn short_run_statistics_agree_between_tolerances() {
     assert_changes_below(&c, 0.01);
 }
 
-/// SPEC §2.3: "loaded" and "rolling" never disagree. The integrator
-/// starts a particle rolling as soon as it is loaded (clearance < 0) and
-/// lets it roll on through a band of B = 0.6 µm of clearance before it is
-/// carried again (`SWITCH_BAND_M` in src/dynamics/sim.rs), so at every
-/// output time a carried particle (λ = 0) under the footprint is loaded at
-/// most by the step's local error in z2 (≤ rtol·1 mm): its loading force
-/// stays below that of its curve at an interference of B/4. (The switching
-/// rule before this test doubled its threshold at every flip; carried
-/// particles then reached interferences of 0.1 mm, i.e. carried full
-/// loads.) Checked at a loose and the default tolerance over test 1's
-/// first 0.06 m, with the settling impact and hundreds of contact flips.
+/// Width of the switching band, m: `SWITCH_BAND_M` in src/dynamics/sim.rs
+/// (private; the test below fails on both sides if the two disagree).
+const SWITCH_BAND_M: f64 = 2e-6;
+
+/// SPEC §2.3: "loaded" and "rolling" never disagree, and the switching
+/// band is what the integrator uses. A particle starts rolling as soon as
+/// it is loaded (clearance `h_local − h*(0)` < 0) and rolls on, force-free,
+/// through a band of B = `SWITCH_BAND_M` of clearance before it is carried
+/// again. So at every output time
+/// * a carried particle (λ = 0) under the footprint is loaded at most by
+///   the step's local error in z2 (≤ rtol·1 mm): its loading force stays
+///   below that of its curve at an interference of 0.15 µm (the rule
+///   before the band doubled its threshold at every flip; carried
+///   particles then reached interferences of 0.1 mm, i.e. carried full
+///   loads);
+/// * a rolling particle (λ = 1/2) has a clearance ≤ 1.05·B (it is carried
+///   again once its clearance exceeds B, the event located to a local
+///   error), and some rolling particles reach a clearance > 0.8·B (the
+///   band is used: a smaller band fails here, a larger one above).
+///
+/// Checked at a loose and the default tolerance over test 1's first
+/// 0.06 m, with the settling impact and hundreds of contact flips.
 #[test]
 fn carried_particles_stay_within_the_switching_band() {
-    let band_m = 6e-7;
+    let band_m = SWITCH_BAND_M;
     let lib = ellipsoid();
     let t = CurveTable::new(&lib, "analytic").unwrap();
     for rtol in [1e-4, 1e-5] {
@@ -264,35 +287,62 @@ fn carried_particles_stay_within_the_switching_band() {
             history_stride: 1,
             ..Default::default()
         };
+        let tri = Tribometer::new(&cfg);
         let r = simulate(&cfg, &t).unwrap();
         assert!(r.counters.contact_onsets > 100, "{:?}", r.counters);
+        let ts = &r.timeseries;
         let (mut hint, mut seg) = (0, 0);
         let (mut carried_loaded, mut worst) = (0, 0.0_f64);
-        let mut rolling_loaded = 0;
+        let (mut rolling_loaded, mut rolling_free) = (0, 0);
+        let mut max_rolling_clearance = f64::NEG_INFINITY;
         for s in &r.histories {
-            if s.lambda == 0.5 && s.f_load_n > 0.0 {
-                rolling_loaded += 1;
+            let curve = t.curve_at(&Vector3::from(s.r_body), &mut hint);
+            if s.lambda == 0.5 {
+                if s.f_load_n > 0.0 {
+                    rolling_loaded += 1;
+                    continue;
+                }
+                let i = ts.t_s.partition_point(|&x| x < s.t_s);
+                assert_eq!(ts.t_s[i], s.t_s);
+                let Some(h) = tri.gap_height_m(ts.h0_m[i], s.x_m, s.y_m) else {
+                    continue;
+                };
+                rolling_free += 1;
+                let clearance = h - curve.h0_m();
+                max_rolling_clearance = max_rolling_clearance.max(clearance);
+                assert!(
+                    clearance <= 1.05 * band_m,
+                    "rtol {rtol:e}: particle {} at t = {} s rolls with clearance {clearance:e} m > B = {band_m:e} m",
+                    s.particle,
+                    s.t_s
+                );
+                continue;
             }
             if s.lambda != 0.0 || s.f_load_n <= 0.0 {
                 continue;
             }
             carried_loaded += 1;
-            let curve = t.curve_at(&Vector3::from(s.r_body), &mut hint);
-            let limit = curve
-                .force_load_n(curve.h0_m() - 0.25 * band_m, &mut seg)
-                .force_n;
+            let limit = curve.force_load_n(curve.h0_m() - 1.5e-7, &mut seg).force_n;
             worst = worst.max(s.f_load_n / limit);
             assert!(
                 s.f_load_n <= limit,
-                "rtol {rtol:e}: carried particle {} at t = {} s loaded with {} N (> {limit} N at B/4)",
+                "rtol {rtol:e}: carried particle {} at t = {} s loaded with {} N (> {limit} N at 0.15 µm)",
                 s.particle,
                 s.t_s,
                 s.f_load_n
             );
         }
         println!(
-            "rtol {rtol:e}: {rolling_loaded} loaded rolling samples, {carried_loaded} loaded carried samples, worst F_load/F(B/4) = {worst:.3}"
+            "rtol {rtol:e}: {rolling_loaded} loaded and {rolling_free} force-free rolling samples \
+             (largest clearance {:.3}·B), {carried_loaded} loaded carried samples, \
+             worst F_load/F(0.15 µm) = {worst:.3}",
+            max_rolling_clearance / band_m
         );
         assert!(rolling_loaded > 1000);
+        assert!(
+            max_rolling_clearance > 0.8 * band_m,
+            "rtol {rtol:e}: largest clearance of a rolling particle {max_rolling_clearance:e} m \
+             is well below the band B = {band_m:e} m"
+        );
     }
 }

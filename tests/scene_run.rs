@@ -130,12 +130,12 @@ fn missing_fe_library_names_the_commands() {
     );
     assert!(
         msg.contains(
-            "tribo fe-prepare --builtin example --accuracy draft --solver dolfinx --extra 2"
+            "tribo fe-prepare --builtin example --accuracy draft --solver freefem --extra 2"
         ),
         "{msg}"
     );
     assert!(msg.contains("&& tribo fe-run --manifest"), "{msg}");
-    assert!(msg.contains("example/draft-dolfinx/manifest.json"), "{msg}");
+    assert!(msg.contains("example/draft-freefem/manifest.json"), "{msg}");
     // Without plasticity the FE pipeline cannot help: the error says so.
     s.effects = EffectSet::none();
     let msg = run_scene(&s, &dir.path().join("out"), &opts(dir.path()))

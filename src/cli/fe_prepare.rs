@@ -23,10 +23,11 @@ pub struct FePrepareArgs {
     /// Accuracy level: draft, standard or fine.
     #[arg(long, default_value = "draft")]
     pub accuracy: AccuracyLevel,
-    /// Solver backend: dolfinx (default: the same curves as FreeFEM on the
-    /// same mesh at about a third of the CPU time) or freefem (no Python
-    /// needed; never cut a step on the example's hard cases).
-    #[arg(long, default_value = "dolfinx")]
+    /// Solver backend: freefem (default: no step cut-back or failure on any
+    /// job of the example particle) or dolfinx (the same curves on the same
+    /// mesh at about a third of the CPU time, but it still cuts steps, and
+    /// can fail, on a few steel jobs at first contact; README).
+    #[arg(long, default_value = "freefem")]
     pub solver: String,
     /// Extra well-spread orientation pairs beyond the critical points of h_p.
     #[arg(long, default_value_t = 0)]

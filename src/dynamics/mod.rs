@@ -19,9 +19,21 @@
 //! scalar rolling angle per particle `dΦ/dt = |v1|/h(x(t), y(t))` integrated
 //! in the ODE with the specimen. Nothing is frozen over a step: the paper's
 //! first-order bias is gone (convergence shown in tests/dynamics_*.rs).
-//! Contact onset/release (root of `h_local − h*_k(0)`) and the inlet-hold
-//! release are located as events on the step's cubic Hermite interpolant
-//! and the step is retaken up to the event; footprint crossings and
+//! Contact onset/release and the inlet-hold release are located as events
+//! on the step's cubic Hermite interpolant and the step is retaken up to
+//! the event. The contact test uses a fixed switching band of width
+//! B = 2 µm in the clearance `c = h_local − h*_k(0)` (`SWITCH_BAND_M` in
+//! [`sim`]): a carried particle starts rolling at the root c = 0 (as soon
+//! as it is loaded), a rolling one is carried again at c = +B, i.e. it
+//! rolls on force-free through 0 ≤ c ≤ B. Without the band the rule
+//! λ = 1/2 ⇔ loaded chatters where rolling opens the gap that carrying
+//! closes (a sliding mode at c = 0, millions of flips per run); with it
+//! the chatter has amplitude B, the flips stay at ~16 k per test-1 run,
+//! and the statistics agree with those of a 0.6 µm band within their seed
+//! scatter (the choice of B is argued and measured at the constant). A
+//! contact flip changes neither the active particles nor the forces at the
+//! event time, so the right-hand side there is patched (the flipped
+//! particle's rolling rate) instead of re-evaluated. Footprint crossings and
 //! re-entry are scheduled exactly (analytic in time). Forces change
 //! discontinuously only at scheduled events (a particle entering through a
 //! side edge or leaving the footprint while loaded, a particle being held

@@ -33,29 +33,34 @@ const EVENT_TOL_M: f64 = 1e-13;
 /// travel; the count scales as 1/B). A fixed band bounds the chatter at
 /// amplitude B, whose time fractions approach the Filippov motion as
 /// B → 0. The band is a model constant, independent of the tolerance.
-/// Measured on test 1 (12 seeds, rtol 1e-5, band centred on 0): B = 0.2,
-/// 0.6 and 2 µm give the same F_N, h0 and ḣ0 statistics within the ~1 %
-/// seed scatter; the flips per run scale as 1/B (76 k, 26 k, 8 k) and so
-/// does their cost. The earlier rule (threshold doubled at every flip) let
-/// the band grow without bound through a particle's passage, to 0.1 mm,
-/// and biased the standard deviations of F_N and ḣ0 low by 10 % and that
-/// of h0 by 6 %; its cascades of doublings also amplified the difference
-/// between two tolerances so that their trajectories parted after
-/// ~0.1 s, against seconds now.
-const SWITCH_BAND_M: f64 = 6e-7;
+///
+/// Why 2 µm: the band only decides the motion type of a particle that
+/// carries no force (its clearance is in [0, B]); it must be small against
+/// the elastic–plastic approach Δz1 + Δz2 of a particle at the loads that
+/// matter. On the analytic ellipsoid of the tests (semi-axes 1.06, 1.6,
+/// 2.45 mm) the approach is 0.4–0.7 µm at 1 N, 1.8–4.3 µm at 10 N and
+/// 3.9–11 µm at 30 N; on the FE example particle (results/example-particle)
+/// the median approach is 3.0 µm at 5 N and 5.9 µm at 10 N. Test 1 carries
+/// F_g = 300 N on a handful of loaded particles, i.e. tens of N each, so
+/// B = 2 µm is the approach at 1–3 % of F_g and a fraction of that at the
+/// mean particle load. Measured on test 1 at rtol 1e-5, 72 seeds, against
+/// B = 0.6 µm (seed-scatter of the 72-seed means: 0.44 % for the F_N
+/// std, 0.42 % p99, 0.49 % h0 std, 0.48 % ḣ0 std): B = 1, 2, 4 µm change
+/// every statistic by ≤ 0.25, 0.29, 0.47 % (≤ 1.2 standard errors of the
+/// paired difference); flips per run 50 k, 31 k, 16 k, 8 k for B = 0.6,
+/// 1, 2, 4 µm, and the run's CPU time (test 1, `cargo bench --bench
+/// dynamics`) ≈ 0.38, 0.31, 0.29, 0.26 s measured back to back. 2 µm is
+/// the smallest of these that meets issue 5's 0.3 s. The earlier rule
+/// (threshold doubled at every flip) let the band grow without bound
+/// through a particle's passage, to 0.1 mm, and biased the standard
+/// deviations of F_N and ḣ0 low by 10 % and that of h0 by 6 %.
+const SWITCH_BAND_M: f64 = 2e-6;
 
 /// The contact-event threshold of a particle that has just taken `motion`
 /// (see [`SWITCH_BAND_M`]), m.
 fn switch_threshold_m(motion: Motion) -> f64 {
     if motion == Motion::Rolling {
-        // TEMPORARY band-scan override (to be removed).
-        static B: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
-        *B.get_or_init(|| {
-            std::env::var("TRIBO_SWITCH_BAND_M")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(SWITCH_BAND_M)
-        })
+        SWITCH_BAND_M
     } else {
         EVENT_TOL_M
     }
@@ -1184,6 +1189,32 @@ impl Model<'_> {
             f[3 + k] = p.phi_dot;
             lin.jac.dphi_dz[k] = p.dphi_dz;
             lin.clearance_m[k] = p.clearance_m;
+            #[cfg(debug_assertions)]
+            self.check_patch(t, y, f, lin);
+        }
+    }
+
+    /// Debug builds: the patched `f`, `lin` agree with a full evaluation
+    /// at (t, y) (to rounding; the counters are left untouched).
+    #[cfg(debug_assertions)]
+    fn check_patch(&mut self, t: f64, y: &[f64], f: &[f64], lin: &Linearisation) {
+        let counters = self.c.clone();
+        let mut f_full = vec![0.0; f.len()];
+        let mut lin_full = Linearisation::new(self.n());
+        self.rhs(t, y, &mut f_full, Some(&mut lin_full));
+        self.c = counters;
+        // |a − b| ≤ 1e-9·(|a| + |b|) + abs.
+        let close = |a: f64, b: f64, abs: f64| (a - b).abs() <= 1e-9 * (a.abs() + b.abs()) + abs;
+        for (i, (a, b)) in f.iter().zip(&f_full).enumerate() {
+            assert!(close(*a, *b, 1e-12), "patched rhs[{i}] = {a:e}, full {b:e}");
+        }
+        let (j, jf) = (&lin.jac, &lin_full.jac);
+        assert!(close(j.dacc_dz_per_s2, jf.dacc_dz_per_s2, 1e-6));
+        assert!(close(j.dacc_dv_per_s, jf.dacc_dv_per_s, 1e-9));
+        for &k in self.active.iter().chain(&self.held) {
+            assert!(close(j.dphi_dz[k], jf.dphi_dz[k], 1e-6));
+            // Clearances (m) are differences of ~1 mm lengths.
+            assert!(close(lin.clearance_m[k], lin_full.clearance_m[k], 1e-15));
         }
     }
 }

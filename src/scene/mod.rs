@@ -397,11 +397,11 @@ impl MaterialsSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum FeBackend {
-    /// FreeFEM 4.x.
-    Freefem,
-    /// FEniCSx (dolfinx), the default: the same curves as FreeFEM on the
-    /// same mesh at about a third of the CPU time.
+    /// FreeFEM 4.x, the default (the robust one on the hard cases).
     #[default]
+    Freefem,
+    /// FEniCSx (dolfinx): the same curves on the same mesh at about a
+    /// third of the CPU time.
     Dolfinx,
 }
 
@@ -434,7 +434,7 @@ pub const FE_LEVELS: [&str; 3] = ["draft", "standard", "fine"];
 impl Default for FeSpec {
     fn default() -> Self {
         FeSpec {
-            backend: FeBackend::Dolfinx,
+            backend: FeBackend::Freefem,
             level: "draft".into(),
             extra_pairs: 0,
         }
