@@ -4,8 +4,9 @@
 //! plastic load path of the backward-Euler return map converges to first
 //! order in the increment; under a sharp vertex the error is largest. Per
 //! run: steps, Newton iterations, CPU time, and the force error against the
-//! finest run at the coarse run's own step depths (the fine curve is
-//! interpolated linearly between its close steps) and at a common depth.
+//! finest run at the coarse run's own step depths where the finest run
+//! carries ≥ 1 % of its final force (the fine curve is interpolated
+//! linearly between its close steps) and at a common depth.
 //!
 //! ```sh
 //! cargo run --release --example fe_steps -- [--solver dolfinx|freefem]
@@ -53,7 +54,8 @@ struct StepRun {
     cpu_s: f64,
     /// (d mm, F N) per step.
     curve: Vec<(f64, f64)>,
-    /// Largest |F/F_finest − 1| at this run's own step depths.
+    /// Largest |F/F_finest − 1| at this run's own step depths where the
+    /// finest run carries ≥ 1 % of its final force.
     worst_err: Option<f64>,
     /// F/F_finest − 1 at the common depth.
     err_at_common_depth: Option<f64>,
@@ -132,11 +134,17 @@ fn main() -> anyhow::Result<()> {
             .filter_map(|r| r.curve.last().map(|p| p.0))
             .fold(f64::INFINITY, f64::min);
         let f_ref_common = force_at(&reference, common);
+        // Relative errors are compared where the reference carries at least
+        // 1 % of its final force (the first contacts touch single quadrature
+        // points: F = 0 exactly until one penetrates, then a jump).
+        let f_floor = 0.01 * reference.last().map_or(0.0, |p| p.1);
         for r in &mut runs[first..] {
             r.worst_err = r
                 .curve
                 .iter()
-                .filter_map(|&(d, f)| force_at(&reference, d).map(|fr| (f / fr - 1.0).abs()))
+                .filter_map(|&(d, f)| force_at(&reference, d).map(|fr| (f, fr)))
+                .filter(|&(_, fr)| fr >= f_floor && fr > 0.0)
+                .map(|(f, fr)| (f / fr - 1.0).abs())
                 .reduce(f64::max);
             r.err_at_common_depth = match (force_at(&r.curve, common), f_ref_common) {
                 (Some(f), Some(fr)) => Some(f / fr - 1.0),

@@ -62,3 +62,220 @@ fn trajectory_error_falls_with_rtol() {
         assert!(dir.path().join(f).exists(), "{f}");
     }
 }
+
+/// The example particle as `tribo fe-prepare` sees it.
+fn fe_example() -> tribo::particle::Particle {
+    let (v, t) = tribo::particle::example::generate_example_mesh();
+    tribo::particle::Particle::from_indexed("example", std::path::Path::new("example"), v, t)
+        .unwrap()
+        .0
+}
+
+/// Synthetic monotone steps d_k, F_k = c·d_k^1.5 (a power-law indentation
+/// curve), 12 steps to 2 mm.
+fn power_steps(c: f64) -> Vec<tribo::fe::job::StepRecord> {
+    (1..=12)
+        .map(|k| {
+            let d = 2e-3 * k as f64 / 12.0;
+            tribo::fe::job::StepRecord {
+                depth_m: d,
+                force_n: c * d.powf(1.5),
+                area_m2: 0.0,
+                newton_its: 3,
+                cutbacks: 0,
+            }
+        })
+        .collect()
+}
+
+/// At every support orientation of a prepared manifest the "direct" FE pair
+/// of `plan_direct_pairs` is the library's own pair: equal hashes (copper
+/// at r, steel at −r), so its cached results are the library's and the
+/// interpolation error there is 0 — and a 1 % change of the steel depths
+/// shows up as exactly 1 % of Δz2(F_top)/h_p. No FE run: the results are
+/// synthetic power laws (one coefficient per job).
+#[test]
+fn direct_pair_at_a_support_is_the_librarys_pair_with_zero_error() {
+    use std::collections::BTreeMap;
+    use tribo::fe::backend::Backend;
+    use tribo::fe::manifest::Body;
+    use tribo::fe::post::{build_library, GridTop, PostOptions};
+    use tribo::fe::prepare::{prepare, PrepareOptions};
+    use tribo::fe::run::{CachedResult, RESULT_FORMAT};
+    use tribo::report::accuracy::{direct_curve_error, plan_direct_pairs};
+    let p = fe_example();
+    let ff = tribo::fe::backend::freefem::FreeFem::default();
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = PrepareOptions::new(tribo::fe::levels::AccuracyLevel::Draft);
+    o.out_dir = dir.path().to_path_buf();
+    let s = prepare(&p, &ff, &o).unwrap();
+    let m = &s.manifest;
+    let orients: Vec<(nalgebra::Vector3<f64>, f64)> = m
+        .orientations
+        .iter()
+        .map(|o| (nalgebra::Vector3::from(o.r_body), o.h_p_m))
+        .collect();
+    let plans = plan_direct_pairs(&p, m, &orients, &m.solver_version, &ff.templates()).unwrap();
+    for (i, pl) in plans.iter().enumerate() {
+        let anti = m.orientations[i].antipode;
+        assert_eq!(
+            pl.copper_hash,
+            m.job(i, Body::Copper).unwrap().hash,
+            "o{i} cu"
+        );
+        assert_eq!(
+            pl.steel_hash,
+            m.job(anti, Body::Steel).unwrap().hash,
+            "o{i} st"
+        );
+    }
+    // Synthetic results: a different power law per job.
+    let coef = |k: usize| 2e9 * (1.0 + 0.37 * ((k * 7919) % 13) as f64 / 13.0);
+    let results: BTreeMap<String, CachedResult> = m
+        .jobs
+        .iter()
+        .enumerate()
+        .map(|(k, j)| {
+            let r = CachedResult {
+                format: RESULT_FORMAT.into(),
+                job_id: j.id.clone(),
+                hash: j.hash.clone(),
+                solver: m.solver.clone(),
+                solver_version: m.solver_version.clone(),
+                steps: power_steps(coef(k)),
+                stop_reason: "force_target".into(),
+                dofs: 1,
+                solver_wall_s: 1.0,
+                solver_cpu_s: 1.0,
+                runner_wall_s: 1.0,
+                timings: serde_json::Value::Null,
+            };
+            (j.id.clone(), r)
+        })
+        .collect();
+    let post = PostOptions {
+        n_log: 40,
+        grid_top: GridTop::Common,
+        partial: false,
+    };
+    let lib = build_library(m, &s.manifest_path, &results, &post).unwrap();
+    let table = CurveTable::new(&lib, "synthetic").unwrap();
+    let steps_of = |hash: &str| {
+        let k = m.jobs.iter().position(|j| j.hash == hash).unwrap();
+        power_steps(coef(k))
+    };
+    for (i, pl) in plans.iter().enumerate() {
+        let (cu, st) = (steps_of(&pl.copper_hash), steps_of(&pl.steel_hash));
+        let r = &orients[i].0;
+        let e = direct_curve_error(&table, r, pl.pair.h_p_m, &cu, &st).unwrap();
+        assert!(e.n_forces >= 40, "{e:?}");
+        assert!(e.gap_error_per_hp < 1e-12, "o{i}: {e:?}");
+        assert!(e.force_error_rel < 1e-9, "o{i}: {e:?}");
+        assert!(
+            e.h0_error_per_hp < 1e-12 && e.depth_error_rel < 1e-9,
+            "o{i}: {e:?}"
+        );
+        // Steel depths 1 % deeper: h falls by 1 % of Δz2, most at F_top.
+        let st2: Vec<_> = st
+            .iter()
+            .map(|s| tribo::fe::job::StepRecord {
+                depth_m: 1.01 * s.depth_m,
+                ..*s
+            })
+            .collect();
+        let e2 = direct_curve_error(&table, r, pl.pair.h_p_m, &cu, &st2).unwrap();
+        let curve = tribo::fe::post::DepthCurve::from_steps(&st).unwrap();
+        let expect = 0.01 * curve.depth_at(e2.f_top_n).0 / pl.pair.h_p_m;
+        assert!(
+            (e2.gap_error_per_hp / expect - 1.0).abs() < 1e-6,
+            "o{i}: {} vs {expect}",
+            e2.gap_error_per_hp
+        );
+        assert!(e2.force_error_rel > 1e-3, "{e2:?}");
+        // The geometry is unchanged; the deformation error is the steel
+        // share 0.01·Δz2 of the perturbed Δz1 + 1.01·Δz2 at F_top.
+        assert!(e2.h0_error_per_hp < 1e-12, "{e2:?}");
+        let dz_top = 1.01 * e2.gap_error_per_hp / 0.01 * pl.pair.h_p_m
+            + tribo::fe::post::DepthCurve::from_steps(&cu)
+                .unwrap()
+                .depth_at(e2.f_top_n)
+                .0;
+        assert!(
+            (e2.depth_error_rel - e2.gap_error_per_hp * pl.pair.h_p_m / dz_top).abs() < 1e-9,
+            "{e2:?}"
+        );
+    }
+}
+
+/// End to end with real FreeFEM runs: 2 random non-support orientations of
+/// the shipped draft library (4 jobs, minutes each), then a rerun that
+/// costs nothing (cached). Run with:
+/// `cargo test --release --test scene_accuracy -- --ignored fe_orientation_row_end_to_end`
+#[test]
+#[ignore]
+fn fe_orientation_row_end_to_end() {
+    use tribo::report::accuracy::{fe_orientation_row, FeOrientationOptions};
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let lib = tribo::curves::CurveLibrary::load(&root.join(tribo::scene::DEFAULT_LIBRARY)).unwrap();
+    let s = Scene::paper_test(2).unwrap();
+    let (particle, _) = resolve::particle(&s).unwrap();
+    let opts = FeOrientationOptions {
+        n_test: 2,
+        seed: 11,
+        min_angle_rad: 5f64.to_radians(),
+        root,
+        runner: tribo::fe::run::RunnerOptions::default(),
+    };
+    let (row, tests) = fe_orientation_row(&particle, &lib, "shipped", &opts).unwrap();
+    assert_eq!(tests.len(), 2);
+    for t in &tests {
+        assert!(t.nearest_support_rad >= 5f64.to_radians());
+        // Interpolation between neighbouring supports (draft, 50 supports:
+        // 5.1e-2 and 3.9e-2 of h_p measured, mostly the interpolated h_p):
+        // nonzero and under 10 % of h_p.
+        assert!(
+            t.error.gap_error_per_hp > 0.0 && t.error.gap_error_per_hp < 0.1,
+            "{t:?}"
+        );
+    }
+    let t0 = std::time::Instant::now();
+    let (row2, _) = fe_orientation_row(&particle, &lib, "shipped", &opts).unwrap();
+    assert!(row2.note.contains("(0 run now"), "{}", row2.note);
+    assert_eq!(row2.error, row.error);
+    assert!(t0.elapsed().as_secs_f64() < 60.0);
+}
+
+/// Test orientations are seeded, unit, and keep their distance from every
+/// support; a library without a manifest (analytic) is refused by name.
+#[test]
+fn fe_row_test_orientations_avoid_supports_and_an_analytic_library_is_refused() {
+    use tribo::report::accuracy::{fe_orientation_row, test_orientations, FeOrientationOptions};
+    let s = Scene::paper_test(2).unwrap();
+    let (particle, _) = resolve::particle(&s).unwrap();
+    let lib = resolve::analytic_library(&s, &particle).unwrap();
+    let supports: Vec<nalgebra::Vector3<f64>> = lib
+        .library
+        .orientations
+        .iter()
+        .map(|o| nalgebra::Vector3::from(o.r_body).normalize())
+        .collect();
+    let min = 10f64.to_radians();
+    let t = test_orientations(20, 5, &supports, min);
+    assert_eq!(t.len(), 20);
+    assert_eq!(t, test_orientations(20, 5, &supports, min), "seeded");
+    for r in &t {
+        assert!((r.norm() - 1.0).abs() < 1e-12);
+        for s in &supports {
+            assert!(s.dot(r) < min.cos(), "{r:?} too close to {s:?}");
+        }
+    }
+    let opts = FeOrientationOptions {
+        n_test: 2,
+        seed: 1,
+        min_angle_rad: min,
+        root: ".".into(),
+        runner: tribo::fe::run::RunnerOptions::default(),
+    };
+    let e = fe_orientation_row(&particle, &lib.library, "analytic", &opts).unwrap_err();
+    assert!(e.to_string().contains("names no manifest"), "{e}");
+}

@@ -1,7 +1,11 @@
 //! `tribo accuracy [--out DIR]`: what accuracy costs in time — for every
 //! knob (FE level, support orientations, integrator rtol, topography
 //! resolution) the error against the finest setting and the wall time, as
-//! a Markdown table (printed and written) and a plot.
+//! a Markdown table (printed and written) and a plot. With
+//! `--fe-orientations N` (default 0: skipped) the support-orientation knob
+//! also gets a row against direct FE runs at N seeded random non-support
+//! orientations (`fe-orientations.json` holds the per-orientation errors);
+//! `--fe-only` skips the other knobs.
 
 use anyhow::Context;
 use clap::Args;
@@ -9,8 +13,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 use tribo::curves::eval::CurveTable;
 use tribo::report::accuracy::{
-    fe_ladder_rows, orientation_rows, rtol_rows, rtol_trajectory_rows, topography_rows,
-    write_accuracy, RunStats, TopoStats,
+    fe_ladder_rows, fe_orientation_row, orientation_rows, rtol_rows, rtol_trajectory_rows,
+    topography_rows, write_accuracy, FeOrientationOptions, RunStats, TopoStats,
 };
 use tribo::scene::pipeline::{resolve_library, RunOptions};
 use tribo::scene::{resolve, Effect, Scene};
@@ -46,6 +50,23 @@ pub struct AccuracyArgs {
     /// Project root (results/ladder-*.json, libraries).
     #[arg(long, default_value = ".")]
     pub root: PathBuf,
+    /// Random non-support test orientations checked against direct FE runs
+    /// (the library's solver and level; one job at a time, cached in the
+    /// library's results folder). 0 skips the FE check.
+    #[arg(long, default_value_t = 0)]
+    pub fe_orientations: usize,
+    /// FE library of the FE check (default: the scene's library).
+    #[arg(long)]
+    pub fe_library: Option<PathBuf>,
+    /// Seed of the FE check's test orientations.
+    #[arg(long, default_value_t = 11)]
+    pub fe_seed: u64,
+    /// Smallest angle between an FE test orientation and any support orientation, degrees.
+    #[arg(long, default_value_t = 5.0)]
+    pub fe_min_angle_deg: f64,
+    /// Run only the FE check (skip the other knobs).
+    #[arg(long)]
+    pub fe_only: bool,
 }
 
 fn list<T: std::str::FromStr>(s: &str, what: &str) -> anyhow::Result<Vec<T>> {
@@ -104,6 +125,79 @@ pub fn run(args: AccuracyArgs) -> anyhow::Result<()> {
             format!("per-job time of {}", lib.label),
         )
     });
+    // Support orientations against direct FE runs (issue 7).
+    if args.fe_orientations > 0 {
+        let (fe_lib, fe_label) = match &args.fe_library {
+            Some(p) => (
+                tribo::curves::CurveLibrary::load(p)
+                    .with_context(|| format!("--fe-library {}", p.display()))?,
+                p.display().to_string(),
+            ),
+            None if !lib.analytic => (lib.library.clone(), lib.label.clone()),
+            None => anyhow::bail!(
+                "--fe-orientations needs an FE library: the scene's library is analytic ({}); pass --fe-library results/example-particle/library.json",
+                lib.label
+            ),
+        };
+        println!(
+            "support orientations (FE): {} direct FE pairs against {fe_label} …",
+            args.fe_orientations
+        );
+        let fe_opts = FeOrientationOptions {
+            n_test: args.fe_orientations,
+            seed: args.fe_seed,
+            min_angle_rad: args.fe_min_angle_deg.to_radians(),
+            root: args.root.clone(),
+            runner: tribo::fe::run::RunnerOptions {
+                parallel: 1,
+                progress_file: tribo::fe::backend::STEPS_FILE.into(),
+                poll: std::time::Duration::from_millis(500),
+                ..Default::default()
+            },
+        };
+        let (row, tests) = fe_orientation_row(&particle, &fe_lib, &fe_label, &fe_opts)?;
+        for (k, t) in tests.iter().enumerate() {
+            println!(
+                "  t{k:02} r=({:+.3},{:+.3},{:+.3}) {:.1}° from a support: max|h*−h|/h_p = {:.2e} (|h*(0)−h_p|/h_p = {:.2e}, deformation {:.2e} of Δz(F_top)), max rel. force error {:.2e} (F ≤ {:.0} N, {} forces), solver {:.0} s",
+                t.r_body[0],
+                t.r_body[1],
+                t.r_body[2],
+                t.nearest_support_rad.to_degrees(),
+                t.error.gap_error_per_hp,
+                t.error.h0_error_per_hp,
+                t.error.depth_error_rel,
+                t.error.force_error_rel,
+                t.error.f_top_n,
+                t.error.n_forces,
+                t.solver_wall_s
+            );
+        }
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("cannot create {}", args.out.display()))?;
+        let p = args.out.join("fe-orientations.json");
+        tribo::util::atomic_write_json(
+            &p,
+            &serde_json::json!({ "format": "tribo-accuracy-fe-orientations/1", "library": fe_label, "row": row, "tests": tests }),
+        )
+        .with_context(|| format!("cannot write {}", p.display()))?;
+        rows.push(row);
+        if args.fe_only {
+            let table_md = write_accuracy(
+                &args.out,
+                &rows,
+                &format!(
+                    "Generated by `{}` (FE orientation check only).",
+                    std::env::args().collect::<Vec<_>>().join(" ")
+                ),
+            )?;
+            println!("\n{table_md}");
+            println!(
+                "wrote {}/accuracy.md, accuracy.json, accuracy.png, fe-orientations.json",
+                args.out.display()
+            );
+            return Ok(());
+        }
+    }
     println!("support orientations: {} settings …", extra.len());
     rows.extend(orientation_rows(
         &particle,

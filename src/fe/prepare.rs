@@ -177,6 +177,177 @@ pub fn edge_in_contact(hf: &HeightField, depth_m: f64) -> bool {
         .any(|(ix, iy)| hf.height_m[iy * nx + ix] < depth_m)
 }
 
+/// One planned job (one orientation, one body) before its files are
+/// written: the solver input and the sizing facts `prepare` reports.
+#[derive(Debug, Clone)]
+pub struct PlannedJob {
+    /// Everything the backend needs (material, mesh, control, height field, label).
+    pub input: JobInput,
+    /// Half-width of the height field, m.
+    pub hf_half_width_m: f64,
+    /// Points per side of the height field (odd).
+    pub hf_n: usize,
+    /// The depth limit was capped at [`MAX_DEPTH_PER_HEIGHT`]·h_p (or by the field's extent).
+    pub capped: bool,
+    /// The contact would reach the edge of the height field at the depth limit.
+    pub edge: bool,
+}
+
+/// Plans the job that presses the face of `particle` pointing along −`r_body`
+/// (unit, body frame) into a block of `body`'s material, with exactly the
+/// sizing rules of [`prepare`] (module docs): Tabor contact radius at
+/// `force_target_n`, depth limit from a first height field over the whole
+/// cross-section (`h_max_m`: the particle's largest height, m, as in the
+/// manifest), capped at [`MAX_DEPTH_PER_HEIGHT`]·`h_p_m` (`h_p_m`: the
+/// particle height along `r_body`, m), second height field sized to the
+/// footprint, mesh and control from [`levels::mesh_and_control`].
+#[allow(clippy::too_many_arguments)]
+pub fn plan_job(
+    particle: &Particle,
+    r_body: &Vector3<f64>,
+    h_p_m: f64,
+    h_max_m: f64,
+    body: Body,
+    accuracy: AccuracyLevel,
+    force_target_n: f64,
+    label: String,
+) -> PlannedJob {
+    let material: Material = body.material();
+    let a = levels::expected_contact_radius_m(&material, force_target_n, ShapeHint::Unknown);
+    // levels' mesh spec does not depend on the depth limit: get h_fine first.
+    let (mesh0, _) = levels::mesh_and_control(accuracy, &material, a, 1.0, force_target_n);
+    let spacing = mesh0.h_fine_m / HEIGHTFIELD_POINTS_PER_H_FINE;
+    let field = |half: f64| {
+        let mut n = (2.0 * half / spacing).ceil() as usize + 1;
+        n += 1 - n % 2;
+        (
+            crate::particle::lower_surface_height_field(particle, r_body, half, n),
+            n,
+        )
+    };
+    // Pass 1 over the particle's whole cross-section: depth limit.
+    // (the lowest point may lie at the rim: cover one diameter around it).
+    let half1 = (HEIGHTFIELD_MARGIN * a).max(h_max_m);
+    let (hf1, _) = field(half1);
+    let area = std::f64::consts::PI * a * a;
+    let (depth_max, capped) = depth_limit_m(&hf1, area, MAX_DEPTH_PER_HEIGHT * h_p_m);
+    // Pass 2 sized to the footprint at the depth limit.
+    let reach = footprint_half_extent_m(&hf1, depth_max);
+    let hf_half = (HEIGHTFIELD_MARGIN * a)
+        .max(FOOTPRINT_MARGIN * reach)
+        .min(mesh0.half_width_m);
+    let (hf, n) = field(hf_half);
+    let (mesh, control) =
+        levels::mesh_and_control(accuracy, &material, a, depth_max, force_target_n);
+    let edge = edge_in_contact(&hf, depth_max);
+    PlannedJob {
+        input: JobInput {
+            material,
+            mesh,
+            control,
+            height_field: hf,
+            label,
+        },
+        hf_half_width_m: hf_half,
+        hf_n: n,
+        capped,
+        edge,
+    }
+}
+
+/// Content hash ([`manifest::job_hash`]) of a planned job for a backend
+/// called `backend_name` at `backend_version` with `templates`: the key of
+/// its result in the cache (`results/cache/<hash>`).
+pub fn planned_job_hash(
+    job: &PlannedJob,
+    backend_name: &str,
+    backend_version: &str,
+    templates: &std::collections::BTreeMap<String, String>,
+) -> String {
+    manifest::job_hash(&JobHashInput {
+        height_field: &job.input.height_field,
+        material: &job.input.material,
+        mesh: &job.input.mesh,
+        control: &job.input.control,
+        backend_name,
+        backend_version,
+        templates,
+    })
+}
+
+/// The Eq. 1 job pair (SPEC §1.3) of one arbitrary orientation.
+#[derive(Debug, Clone)]
+pub struct PlannedPair {
+    /// The orientation r (unit, body frame).
+    pub r_body: [f64; 3],
+    /// Particle height h_p(r) = h_p(−r), m.
+    pub h_p_m: f64,
+    /// Copper job: the face along −r pressed into copper (gives Δz1).
+    pub copper: PlannedJob,
+    /// Steel job of −r: the face along +r pressed into steel (gives Δz2).
+    pub steel: PlannedJob,
+}
+
+/// Plans the job pair of ONE orientation `r_body` (normalised here unless
+/// it is a unit vector to 1e-12) of
+/// `particle`, paired as `fe::post::build_library` pairs a library
+/// orientation: the copper job of r and the steel job of −r, each sized by
+/// [`plan_job`] with the rules of [`prepare`]. `h_p_m` is h_p(r), m (pass
+/// the manifest's value at a support orientation, else
+/// `particle.height_m(r)`); `h_max_m` the manifest's largest height, m.
+/// Labels start with `label_prefix`. Hashes: [`planned_job_hash`].
+pub fn plan_orientation_pair(
+    particle: &Particle,
+    r_body: &Vector3<f64>,
+    h_p_m: f64,
+    h_max_m: f64,
+    accuracy: AccuracyLevel,
+    force_target_n: f64,
+    label_prefix: &str,
+) -> PlannedPair {
+    // Renormalising a unit vector would change its last bits (and the hash).
+    let r = if (r_body.norm() - 1.0).abs() > 1e-12 {
+        r_body.normalize()
+    } else {
+        *r_body
+    };
+    let label = |s: &Vector3<f64>, what: &str| {
+        format!(
+            "{label_prefix} r=({:+.4},{:+.4},{:+.4}) h_p={:.4} mm {what} {accuracy}",
+            s.x,
+            s.y,
+            s.z,
+            h_p_m * 1e3
+        )
+    };
+    let copper = plan_job(
+        particle,
+        &r,
+        h_p_m,
+        h_max_m,
+        Body::Copper,
+        accuracy,
+        force_target_n,
+        label(&r, "copper"),
+    );
+    let steel = plan_job(
+        particle,
+        &(-r),
+        h_p_m,
+        h_max_m,
+        Body::Steel,
+        accuracy,
+        force_target_n,
+        label(&(-r), "steel"),
+    );
+    PlannedPair {
+        r_body: [r.x, r.y, r.z],
+        h_p_m,
+        copper,
+        steel,
+    }
+}
+
 /// Prepares every job of `particle` (see the module docs) with `backend`
 /// and writes the manifest. Existing job folders are rewritten; cached
 /// results are untouched and reused by `fe-run` when the hash matches.
@@ -230,45 +401,7 @@ pub fn prepare(
         .par_iter()
         .map(|&(i, body)| {
             let o = &orientations[i];
-            let material: Material = body.material();
-            let a = levels::expected_contact_radius_m(
-                &material,
-                opts.force_target_n,
-                ShapeHint::Unknown,
-            );
-            // levels' mesh spec does not depend on the depth limit: get h_fine first.
-            let (mesh0, _) =
-                levels::mesh_and_control(opts.accuracy, &material, a, 1.0, opts.force_target_n);
-            let spacing = mesh0.h_fine_m / HEIGHTFIELD_POINTS_PER_H_FINE;
-            let field = |half: f64| {
-                let mut n = (2.0 * half / spacing).ceil() as usize + 1;
-                n += 1 - n % 2;
-                (
-                    crate::particle::lower_surface_height_field(particle, &r[i], half, n),
-                    n,
-                )
-            };
-            // Pass 1 over the particle's whole cross-section: depth limit.
-            // (the lowest point may lie at the rim: cover one diameter around it).
-            let half1 = (HEIGHTFIELD_MARGIN * a).max(set.h_max_m);
-            let (hf1, _) = field(half1);
-            let area = std::f64::consts::PI * a * a;
-            let (depth_max, capped) = depth_limit_m(&hf1, area, MAX_DEPTH_PER_HEIGHT * o.h_p_m);
-            // Pass 2 sized to the footprint at the depth limit.
-            let reach = footprint_half_extent_m(&hf1, depth_max);
-            let hf_half = (HEIGHTFIELD_MARGIN * a)
-                .max(FOOTPRINT_MARGIN * reach)
-                .min(mesh0.half_width_m);
-            let (hf, n) = field(hf_half);
-            let (mesh, control) = levels::mesh_and_control(
-                opts.accuracy,
-                &material,
-                a,
-                depth_max,
-                opts.force_target_n,
-            );
             let id = format!("o{i:02}-{}", body.tag());
-            let edge = edge_in_contact(&hf, depth_max);
             let label = format!(
                 "{} {id} r=({:+.4},{:+.4},{:+.4}) {} h_p={:.4} mm {} {}",
                 particle.name,
@@ -283,21 +416,25 @@ pub fn prepare(
                 },
                 opts.accuracy
             );
+            let p = plan_job(
+                particle,
+                &r[i],
+                o.h_p_m,
+                set.h_max_m,
+                body,
+                opts.accuracy,
+                opts.force_target_n,
+                label,
+            );
             Planned {
                 id,
                 orientation: i,
                 body,
-                input: JobInput {
-                    material,
-                    mesh,
-                    control,
-                    height_field: hf,
-                    label,
-                },
-                hf_half_width_m: hf_half,
-                hf_n: n,
-                capped,
-                edge,
+                input: p.input,
+                hf_half_width_m: p.hf_half_width_m,
+                hf_n: p.hf_n,
+                capped: p.capped,
+                edge: p.edge,
             }
         })
         .collect();
