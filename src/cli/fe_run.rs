@@ -6,14 +6,13 @@ use clap::{Args, ValueEnum};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-use tribo::fe::backend::JobStatus;
 use tribo::fe::manifest::folder_name;
 use tribo::fe::manifest::{Manifest, MANIFEST_FILE};
 use tribo::fe::post::{build_library, GridTop, PostOptions};
 use tribo::fe::run::backend_by_name;
 use tribo::fe::run::{
     collect_cached, run_manifest, BatchOptions, CachedResult, CommandsEnded, JobOutcome,
-    RunnerOptions, RESULT_FORMAT,
+    RunnerOptions,
 };
 
 /// Where the library's force grid ends.
@@ -172,50 +171,8 @@ pub fn run(args: FeRunArgs) -> anyhow::Result<()> {
         }
     }
     let backend_ref = backend.as_ref();
-    let read = |job: &tribo::fe::manifest::ManifestJob,
-                dir: &Path,
-                how: &CommandsEnded|
-     -> Result<CachedResult, String> {
-        let out = match backend_ref.read_result(dir) {
-            Ok(o) => o,
-            Err(e) => {
-                return Err(match how {
-                    CommandsEnded::Failed { command, status } => {
-                        format!("`{command}` exited with {status}; {e}")
-                    }
-                    CommandsEnded::AllSucceeded => e.to_string(),
-                })
-            }
-        };
-        let stop_reason = match &out.status {
-            JobStatus::Completed { reason } => serde_json::to_value(reason)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_owned))
-                .unwrap_or_default(),
-            JobStatus::Failed { reason } => {
-                let last = out.steps.last();
-                return Err(format!(
-                    "solver failed: {reason} ({} converged steps, last at d = {:.2} µm, F = {:.1} N)",
-                    out.steps.len(),
-                    last.map(|s| s.depth_m * 1e6).unwrap_or(0.0),
-                    last.map(|s| s.force_n).unwrap_or(0.0)
-                ));
-            }
-        };
-        Ok(CachedResult {
-            format: RESULT_FORMAT.into(),
-            job_id: job.id.clone(),
-            hash: job.hash.clone(),
-            solver: manifest.solver.clone(),
-            solver_version: manifest.solver_version.clone(),
-            steps: out.steps,
-            stop_reason,
-            dofs: out.dofs,
-            solver_wall_s: out.solver_wall_s,
-            solver_cpu_s: out.solver_cpu_s,
-            runner_wall_s: 0.0,
-            timings: out.timings,
-        })
+    let read = |job: &tribo::fe::manifest::ManifestJob, dir: &Path, how: &CommandsEnded| {
+        tribo::fe::run::cached_result_of(backend_ref, &manifest, &job.id, &job.hash, dir, how)
     };
     let t0 = std::time::Instant::now();
     let summary = run_manifest(&manifest, &mpath, &opts, read)?;

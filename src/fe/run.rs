@@ -401,6 +401,55 @@ fn update_bar(bar: &ProgressBar, job: &RunnerJob, csv: &Path, last_len: &mut u64
     }
 }
 
+/// Turns a finished job's outputs in `dir` into its cache entry (the read
+/// step of [`run_manifest`], `runner_wall_s` left 0); a failed solve is an
+/// error naming its last converged step. `job_id` and `hash` identify the
+/// job of `manifest` (solver and version).
+pub fn cached_result_of(
+    backend: &dyn Backend,
+    manifest: &Manifest,
+    job_id: &str,
+    hash: &str,
+    dir: &Path,
+    how: &CommandsEnded,
+) -> Result<CachedResult, String> {
+    let out = backend.read_result(dir).map_err(|e| match how {
+        CommandsEnded::Failed { command, status } => {
+            format!("`{command}` exited with {status}; {e}")
+        }
+        CommandsEnded::AllSucceeded => e.to_string(),
+    })?;
+    let stop_reason = match &out.status {
+        crate::fe::backend::JobStatus::Completed { reason } => serde_json::to_value(reason)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_default(),
+        crate::fe::backend::JobStatus::Failed { reason } => {
+            let last = out.steps.last();
+            return Err(format!(
+                "solver failed: {reason} ({} converged steps, last at d = {:.2} µm, F = {:.1} N)",
+                out.steps.len(),
+                last.map(|s| s.depth_m * 1e6).unwrap_or(0.0),
+                last.map(|s| s.force_n).unwrap_or(0.0)
+            ));
+        }
+    };
+    Ok(CachedResult {
+        format: RESULT_FORMAT.into(),
+        job_id: job_id.to_owned(),
+        hash: hash.to_owned(),
+        solver: manifest.solver.clone(),
+        solver_version: manifest.solver_version.clone(),
+        steps: out.steps,
+        stop_reason,
+        dofs: out.dofs,
+        solver_wall_s: out.solver_wall_s,
+        solver_cpu_s: out.solver_cpu_s,
+        runner_wall_s: 0.0,
+        timings: out.timings,
+    })
+}
+
 /// Runs `jobs`, `opts.parallel` at a time. After a job's commands end
 /// (all succeeded or one failed, not on a timeout), `on_end(job, how, wall_s)` is
 /// called in the worker thread: it reads and caches the result and returns

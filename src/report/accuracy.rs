@@ -678,7 +678,7 @@ pub fn fe_orientation_row(
 ) -> Result<(KnobRow, Vec<DirectTest>), AccuracyError> {
     use crate::curves::eval::CurveTable;
     use crate::fe::manifest::{Body, Manifest};
-    use crate::fe::run::{self, CachedResult, CommandsEnded, RunnerJob};
+    use crate::fe::run::{self, RunnerJob};
     use nalgebra::Vector3;
     let stage = |reason: String| AccuracyError::Stage {
         knob: FE_KNOB.into(),
@@ -815,35 +815,15 @@ pub fn fe_orientation_row(
             .map(|(j, h)| (j.id.as_str(), h.as_str()))
             .collect();
         let reports = run::run_jobs(&jobs, &opts.runner, |rj, how, wall_s| {
-            let out = backend.read_result(&rj.dir).map_err(|e| match how {
-                CommandsEnded::Failed { command, status } => {
-                    format!("`{command}` exited with {status}; {e}")
-                }
-                CommandsEnded::AllSucceeded => e.to_string(),
-            })?;
-            let stop_reason = match &out.status {
-                crate::fe::backend::JobStatus::Completed { reason } => serde_json::to_value(reason)
-                    .ok()
-                    .and_then(|v| v.as_str().map(str::to_owned))
-                    .unwrap_or_default(),
-                crate::fe::backend::JobStatus::Failed { reason } => {
-                    return Err(format!("solver failed: {reason}"))
-                }
-            };
-            let result = CachedResult {
-                format: run::RESULT_FORMAT.into(),
-                job_id: rj.id.clone(),
-                hash: hash_of[rj.id.as_str()].to_owned(),
-                solver: manifest.solver.clone(),
-                solver_version: manifest.solver_version.clone(),
-                steps: out.steps,
-                stop_reason,
-                dofs: out.dofs,
-                solver_wall_s: out.solver_wall_s,
-                solver_cpu_s: out.solver_cpu_s,
-                runner_wall_s: wall_s,
-                timings: out.timings,
-            };
+            let mut result = run::cached_result_of(
+                backend.as_ref(),
+                &manifest,
+                &rj.id,
+                hash_of[rj.id.as_str()],
+                &rj.dir,
+                how,
+            )?;
+            result.runner_wall_s = wall_s;
             let csv = rj.dir.join(&opts.runner.progress_file);
             run::store_cached(&results_dir, &result, csv.exists().then_some(csv.as_path()))
                 .map(|_| ())

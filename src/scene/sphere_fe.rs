@@ -35,17 +35,14 @@ use super::resolve::{
 };
 use super::{analytic, Scene};
 use crate::curves::{CurveLibrary, OrientationCurve, Provenance, FORMAT};
-use crate::fe::backend::{Backend, JobStatus, STEPS_FILE};
+use crate::fe::backend::{Backend, STEPS_FILE};
 use crate::fe::levels::AccuracyLevel;
 use crate::fe::manifest::{
     self, Body, JobCommand, JobHashInput, Manifest, ManifestJob, ManifestOrientation,
     MANIFEST_FORMAT,
 };
 use crate::fe::post::{force_grid, gap_height_eq1, DepthCurve};
-use crate::fe::run::{
-    load_cached, run_manifest, BatchOptions, CachedResult, CommandsEnded, RunnerOptions,
-    RESULT_FORMAT,
-};
+use crate::fe::run::{load_cached, run_manifest, BatchOptions, CachedResult, RunnerOptions};
 use crate::particle::Particle;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -205,53 +202,6 @@ fn manifest_of(
     })
 }
 
-/// Turns a finished job's outputs in `dir` into the cache entry (the read
-/// step of [`run_manifest`]); a failed solve is an error with its last
-/// converged step.
-pub fn cached_result_of(
-    backend: &dyn Backend,
-    manifest: &Manifest,
-    job: &ManifestJob,
-    dir: &Path,
-    how: &CommandsEnded,
-) -> Result<CachedResult, String> {
-    let out = backend.read_result(dir).map_err(|e| match how {
-        CommandsEnded::Failed { command, status } => {
-            format!("`{command}` exited with {status}; {e}")
-        }
-        CommandsEnded::AllSucceeded => e.to_string(),
-    })?;
-    let stop_reason = match &out.status {
-        JobStatus::Completed { reason } => serde_json::to_value(reason)
-            .ok()
-            .and_then(|v| v.as_str().map(str::to_owned))
-            .unwrap_or_default(),
-        JobStatus::Failed { reason } => {
-            let last = out.steps.last();
-            return Err(format!(
-                "solver failed: {reason} ({} converged steps, last at d = {:.2} µm, F = {:.1} N)",
-                out.steps.len(),
-                last.map(|s| s.depth_m * 1e6).unwrap_or(0.0),
-                last.map(|s| s.force_n).unwrap_or(0.0)
-            ));
-        }
-    };
-    Ok(CachedResult {
-        format: RESULT_FORMAT.into(),
-        job_id: job.id.clone(),
-        hash: job.hash.clone(),
-        solver: manifest.solver.clone(),
-        solver_version: manifest.solver_version.clone(),
-        steps: out.steps,
-        stop_reason,
-        dofs: out.dofs,
-        solver_wall_s: out.solver_wall_s,
-        solver_cpu_s: out.solver_cpu_s,
-        runner_wall_s: 0.0,
-        timings: out.timings,
-    })
-}
-
 /// The one orientation's curve of a sphere of radius `radius_m` from its
 /// copper and steel results (Eq. 1 on the common force grid, as
 /// [`crate::fe::post::build_library`] does for a particle): returns the
@@ -403,7 +353,7 @@ pub fn library(
         let b = backend.as_ref();
         let m = &manifest;
         let summary = run_manifest(m, &plan.manifest_path, &opts, |job, dir, how| {
-            cached_result_of(b, m, job, dir, how)
+            crate::fe::run::cached_result_of(b, m, &job.id, &job.hash, dir, how)
         })
         .map_err(|e| fail(scene, e))?;
         let failed = summary.failed();
