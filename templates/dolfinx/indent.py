@@ -225,17 +225,23 @@ def return_map(eps, epsp_n, p_n):
             inv_n = 1.0 / HARD_N
             lo = pn ** HARD_N
             hi = (pn + fp / (3 * MU)) ** HARD_N
+            # A point is done when φ vanishes or its bracket has collapsed; a done point keeps
+            # the t at which that was found. (Updating it once more after convergence, as an
+            # earlier version did, sent points whose Newton step had stalled at the bracket's
+            # end back to the bracket's midpoint: Δp up to 25 % off at first contact, which
+            # FreeFEM, with the same equations, did not share; Newton then stalled.)
             t = 0.5 * (lo + hi)
-            for _ in range(80):
+            for _ in range(200):
                 phi = qp - 3 * MU * (t ** inv_n - pn) - SIGMA0 - HARD_B * t
+                done = (np.abs(phi) <= 1e-12 * SIGMA0) | (hi - lo <= 4e-16 * hi)
+                if np.all(done):
+                    break
                 lo = np.where(phi > 0, t, lo)
                 hi = np.where(phi <= 0, t, hi)
                 dphi = -3 * MU * inv_n * t ** (inv_n - 1.0) - HARD_B
                 cand = t - phi / dphi
                 bad = (cand <= lo) | (cand >= hi)
-                t = np.where(bad, 0.5 * (lo + hi), cand)
-                if np.max(np.abs(phi)) < 1e-12 * SIGMA0 or np.max(hi - lo) < 1e-300:
-                    break
+                t = np.where(done, t, np.where(bad, 0.5 * (lo + hi), cand))
             p_new = t ** inv_n
             dpp = np.maximum(p_new - pn, 0.0)
             # 3μ/(3μ + H) with H = nBt/ε_p, i.e. 3μ·ε_p/(3μ·ε_p + nBt) (→ 0 at first yield)
