@@ -77,6 +77,8 @@ fn manifest() -> Manifest {
         max_newton_its: 30,
         max_cutbacks: 5,
         kinematics: Default::default(),
+        first_step_m: 0.0,
+        max_step_per_depth: 0.0,
     };
     let mut jobs = Vec::new();
     for i in 0..6 {

@@ -69,6 +69,8 @@ fn script_manifest(root: &Path, scripts: &[String]) -> (Manifest, PathBuf) {
         max_newton_its: 20,
         max_cutbacks: 4,
         kinematics: Default::default(),
+        first_step_m: 0.0,
+        max_step_per_depth: 0.0,
     };
     let mdir = root.join("solver_decks/test/draft-script");
     let mut jobs = Vec::new();

@@ -217,6 +217,13 @@ pub struct Control {
     /// Kinematics of the block (absent in JSON = small strain).
     #[serde(default, skip_serializing_if = "Kinematics::is_small")]
     pub kinematics: Kinematics,
+    /// Largest first depth increment, m (0: 1/8 of `depth_max_m / n_steps`).
+    #[serde(default)]
+    pub first_step_m: f64,
+    /// Largest increment as a fraction of the depth reached (0: no cap
+    /// beyond `depth_max_m / n_steps`).
+    #[serde(default)]
+    pub max_step_per_depth: f64,
 }
 
 /// One recorded load step of a job.

@@ -8,7 +8,18 @@
 //! 6 a: docs/validation/fe-steps.md), the element size at the first contact point is a fraction of `a`
 //! and grows linearly with the distance from it (`h_fine + grading·ρ`),
 //! which both resolves the small contacts of the first steps and keeps the
-//! DOF count nearly independent of `a`.
+//! DOF count nearly independent of `a`. The size at the first contact point
+//! is also capped by a fraction of the contact radius at [`SMALL_FORCE_N`]
+//! (Tabor), so that the small-force end of the curve, where a loaded
+//! particle works, is resolved: in 3-D the graded zone's element count grows
+//! only with ln(1/h_fine), but with the cube of 1/grading.
+//!
+//! Load steps: the first increment is set by the caller from the indenter's
+//! shape (half the depth at which the footprint reaches the Tabor area at
+//! [`SMALL_FORCE_N`]), and every increment is at most `max_step_per_depth`
+//! times the depth reached (then at most `depth_max / n_steps`): the
+//! backward-Euler return map errs to first order in the relative increment
+//! (docs/validation/fe-sphere-reference.md).
 
 use crate::fe::job::{Control, Material, MeshSpec};
 use serde::{Deserialize, Serialize};
@@ -50,6 +61,8 @@ impl AccuracyLevel {
         match self {
             AccuracyLevel::Draft => LevelParams {
                 h_fine_per_a: 1.0 / 6.0,
+                h_fine_per_a_small: 0.5,
+                max_step_per_depth: 0.25,
                 grading: 0.45,
                 h_max_per_a: 2.0,
                 half_width_per_a: 6.0,
@@ -62,6 +75,8 @@ impl AccuracyLevel {
             },
             AccuracyLevel::Standard => LevelParams {
                 h_fine_per_a: 1.0 / 9.0,
+                h_fine_per_a_small: 0.35,
+                max_step_per_depth: 0.125,
                 grading: 0.3,
                 h_max_per_a: 1.5,
                 half_width_per_a: 6.0,
@@ -74,6 +89,8 @@ impl AccuracyLevel {
             },
             AccuracyLevel::Fine => LevelParams {
                 h_fine_per_a: 1.0 / 13.5,
+                h_fine_per_a_small: 0.25,
+                max_step_per_depth: 0.0625,
                 grading: 0.2,
                 h_max_per_a: 1.5,
                 half_width_per_a: 6.0,
@@ -114,6 +131,12 @@ impl std::str::FromStr for AccuracyLevel {
 pub struct LevelParams {
     /// Element size at the first contact point / a.
     pub h_fine_per_a: f64,
+    /// Cap of the element size at the first contact point, in units of
+    /// the Tabor contact radius at [`SMALL_FORCE_N`].
+    pub h_fine_per_a_small: f64,
+    /// Largest depth increment as a fraction of the depth already reached
+    /// (the relative increment that sets the return map's error).
+    pub max_step_per_depth: f64,
     /// Growth of the element size with the distance ρ from the first
     /// contact point (h = h_fine + grading·ρ).
     pub grading: f64,
@@ -153,6 +176,27 @@ pub enum ShapeHint {
     },
 }
 
+/// Smallest force the curves are resolved for, N: a loaded particle of the
+/// tribometer carries tens of N, and the dynamics integrates the curve
+/// from contact onset.
+pub const SMALL_FORCE_N: f64 = 1.0;
+
+/// Tabor contact radius (m) at `force_n` (eq. `tabor_area_eq`),
+/// `√(F/(3σ_flow π))`, or Hertz's radius for a 1 mm sphere for the elastic
+/// law.
+pub fn tabor_contact_radius_m(material: &Material, force_n: f64) -> f64 {
+    let sigma = tabor_flow_stress_pa(material);
+    if !sigma.is_finite() {
+        return crate::fe::sphere::hertz_contact_radius_at_force_m(
+            material.e_pa(),
+            material.nu(),
+            1e-3,
+            force_n,
+        );
+    }
+    (force_n.max(0.0) / (3.0 * sigma) / std::f64::consts::PI).sqrt()
+}
+
 /// Representative plastic strain of Tabor's hardness relation (≈ 8 %): the
 /// flow stress of a hardening block is taken at this strain.
 pub const TABOR_REPRESENTATIVE_STRAIN: f64 = 0.08;
@@ -173,7 +217,8 @@ pub fn tabor_flow_stress_pa(material: &Material) -> f64 {
 /// fully plastic contact with mean pressure 3·σ_flow, `A = F/(3σ_flow)`,
 /// `a = √(A/π)`; for the elastic law Hertz's radius for a sphere (radius
 /// from `shape`, 1 mm if unknown). The larger of the two is returned for
-/// plastic laws with a sphere hint (elastic contact is wider at small F).
+/// plastic laws with a sphere hint (elastic contact is wider at small F),
+/// capped at the sphere's radius (its equator: no larger contact exists).
 pub fn expected_contact_radius_m(material: &Material, force_n: f64, shape: ShapeHint) -> f64 {
     let radius_m = match shape {
         ShapeHint::Sphere { radius_m } => radius_m,
@@ -189,18 +234,20 @@ pub fn expected_contact_radius_m(material: &Material, force_n: f64, shape: Shape
     if !sigma.is_finite() {
         return hertz;
     }
-    let tabor = (force_n.max(0.0) / (3.0 * sigma) / std::f64::consts::PI).sqrt();
+    let tabor = tabor_contact_radius_m(material, force_n);
     match shape {
-        ShapeHint::Sphere { .. } => tabor.max(hertz),
+        ShapeHint::Sphere { radius_m } => tabor.max(hertz).min(radius_m),
         ShapeHint::Unknown => tabor,
     }
 }
 
 /// Mesh and load control of a job at `level` (eq. `level_scaling`):
 /// lengths from `expected_contact_radius_m` (see [`LevelParams`]), depth
-/// limit `depth_max_m`, force target `force_target_n`. `material` is
-/// accepted so that law-specific knobs can be added without changing
-/// callers; today the knobs are the same for every law.
+/// limit `depth_max_m`, force target `force_target_n`; the size at the
+/// first contact point is capped by `h_fine_per_a_small` times
+/// `material`'s [`tabor_contact_radius_m`] at [`SMALL_FORCE_N`]. The first
+/// increment is left at 0 (the deck's default) for the caller to set from
+/// the indenter's shape ([`crate::fe::prepare::first_step_m`]).
 pub fn mesh_and_control(
     level: AccuracyLevel,
     material: &Material,
@@ -208,13 +255,14 @@ pub fn mesh_and_control(
     depth_max_m: f64,
     force_target_n: f64,
 ) -> (MeshSpec, Control) {
-    let _ = material;
     let p = level.params();
     let a = expected_contact_radius_m;
+    let h_fine_m = (p.h_fine_per_a * a)
+        .min(p.h_fine_per_a_small * tabor_contact_radius_m(material, SMALL_FORCE_N));
     let mesh = MeshSpec {
         half_width_m: p.half_width_per_a * a,
         depth_m: p.depth_per_a * a,
-        h_fine_m: p.h_fine_per_a * a,
+        h_fine_m,
         grading: p.grading,
         h_max_m: p.h_max_per_a * a,
     };
@@ -227,6 +275,8 @@ pub fn mesh_and_control(
         max_newton_its: p.max_newton_its,
         max_cutbacks: p.max_cutbacks,
         kinematics: Default::default(),
+        first_step_m: 0.0,
+        max_step_per_depth: p.max_step_per_depth,
     };
     (mesh, control)
 }
@@ -247,6 +297,25 @@ mod tests {
     }
 
     #[test]
+    fn sphere_contact_radius_is_capped_by_the_sphere_and_h_fine_by_the_small_force() {
+        let m = Material::copper();
+        // Tabor at 5 kN on copper is 1.30 mm: more than a 1 mm sphere has
+        let unknown = expected_contact_radius_m(&m, 5000.0, ShapeHint::Unknown);
+        assert!(unknown > 1.2e-3, "{unknown}");
+        let a = expected_contact_radius_m(&m, 5000.0, ShapeHint::Sphere { radius_m: 1e-3 });
+        assert_eq!(a, 1e-3);
+        let a_small = tabor_contact_radius_m(&m, SMALL_FORCE_N);
+        assert!(
+            (SMALL_FORCE_N / (std::f64::consts::PI * a_small * a_small) / 314e6 - 3.0).abs() < 1e-9
+        );
+        for l in AccuracyLevel::ALL {
+            let (mesh, _) = mesh_and_control(l, &m, a, 2e-4, 5000.0);
+            assert!(mesh.h_fine_m <= l.params().h_fine_per_a_small * a_small * (1.0 + 1e-12));
+            assert!(mesh.half_width_m >= 6e-3 - 1e-15);
+        }
+    }
+
+    #[test]
     fn levels_refine_monotonically() {
         let m = Material::copper();
         let mut last: Option<(MeshSpec, Control)> = None;
@@ -259,6 +328,7 @@ mod tests {
                 assert!(mesh.grading < pm.grading);
                 assert!(c.n_steps > pc.n_steps);
                 assert!(c.newton_rtol < pc.newton_rtol);
+                assert!(c.max_step_per_depth < pc.max_step_per_depth);
             }
             last = Some((mesh, c));
         }

@@ -455,6 +455,8 @@ mod tests {
             max_newton_its: 30,
             max_cutbacks: 5,
             kinematics: Default::default(),
+            first_step_m: 0.0,
+            max_step_per_depth: 0.0,
         };
         let mut t = BTreeMap::new();
         t.insert("deck.edp".to_string(), "// deck".to_string());

@@ -14,9 +14,11 @@
 //!   square of half-width max([`HEIGHTFIELD_MARGIN`]·a,
 //!   [`FOOTPRINT_MARGIN`]·footprint half-extent at the depth limit), at
 //!   most the block's half-width, spacing
-//!   h_fine/[`HEIGHTFIELD_POINTS_PER_H_FINE`], an odd number of points so
+//!   h_fine/[`HEIGHTFIELD_POINTS_PER_H_FINE`] but at most
+//!   [`MAX_HEIGHTFIELD_POINTS`] per side, an odd number of points so
 //!   that the first contact point is a grid node;
-//! * mesh and load control from [`levels::mesh_and_control`];
+//! * mesh and load control from [`levels::mesh_and_control`], the first
+//!   depth increment from [`first_step_m`];
 //! * the backend writes the files and returns the commands; the manifest
 //!   stores them with the job's content hash ([`manifest::job_hash`]).
 //!
@@ -53,6 +55,46 @@ pub const HEIGHTFIELD_POINTS_PER_H_FINE: f64 = 4.0;
 pub const DEPTH_MARGIN: f64 = 1.25;
 /// Largest depth limit as a fraction of the particle height h_p(r).
 pub const MAX_DEPTH_PER_HEIGHT: f64 = 0.4;
+/// Most height-field points per side (the spacing h_fine/4 is widened to
+/// stay below it; the first contact point stays a grid node).
+pub const MAX_HEIGHTFIELD_POINTS: usize = 801;
+/// First depth increment over the geometric depth at which the footprint
+/// reaches the Tabor area at [`levels::SMALL_FORCE_N`].
+pub const FIRST_STEP_PER_SMALL_FORCE_DEPTH: f64 = 0.5;
+
+/// Odd number of height-field points per side for a field of half-width
+/// `half_m` at spacing `spacing_m`, at most [`MAX_HEIGHTFIELD_POINTS`].
+pub fn heightfield_points(half_m: f64, spacing_m: f64) -> usize {
+    let n = ((2.0 * half_m / spacing_m).ceil() as usize + 1).min(MAX_HEIGHTFIELD_POINTS);
+    n + 1 - n % 2
+}
+
+/// Geometric depth (m) at which the points of `hf` lower than it cover
+/// `area_m2` (None if the field is too small for that area).
+pub fn footprint_depth_m(hf: &HeightField, area_m2: f64) -> Option<f64> {
+    let mut h: Vec<f64> = hf
+        .height_m
+        .iter()
+        .copied()
+        .filter(|&v| v < HeightField::MISS_M)
+        .collect();
+    h.sort_by(f64::total_cmp);
+    h.get((area_m2 / (hf.dx_m * hf.dy_m)).ceil() as usize)
+        .copied()
+}
+
+/// First depth increment (m) of a job whose indenter has the height field
+/// `hf`: [`FIRST_STEP_PER_SMALL_FORCE_DEPTH`] × the geometric depth at which
+/// the footprint reaches the Tabor area of `material` at
+/// [`levels::SMALL_FORCE_N`] (0, the deck's default, if the field cannot
+/// tell).
+pub fn first_step_m(hf: &HeightField, material: &Material) -> f64 {
+    let a = levels::tabor_contact_radius_m(material, levels::SMALL_FORCE_N);
+    match footprint_depth_m(hf, std::f64::consts::PI * a * a) {
+        Some(d) if d > 0.0 => FIRST_STEP_PER_SMALL_FORCE_DEPTH * d,
+        _ => 0.0,
+    }
+}
 
 /// Settings of [`prepare`].
 #[derive(Debug, Clone)]
@@ -222,8 +264,7 @@ pub fn plan_job(
     let (mesh0, _) = levels::mesh_and_control(accuracy, &material, a, 1.0, force_target_n);
     let spacing = mesh0.h_fine_m / HEIGHTFIELD_POINTS_PER_H_FINE;
     let field = |half: f64| {
-        let mut n = (2.0 * half / spacing).ceil() as usize + 1;
-        n += 1 - n % 2;
+        let n = heightfield_points(half, spacing);
         (
             crate::particle::lower_surface_height_field(particle, r_body, half, n),
             n,
@@ -241,8 +282,9 @@ pub fn plan_job(
         .max(FOOTPRINT_MARGIN * reach)
         .min(mesh0.half_width_m);
     let (hf, n) = field(hf_half);
-    let (mesh, control) =
+    let (mesh, mut control) =
         levels::mesh_and_control(accuracy, &material, a, depth_max, force_target_n);
+    control.first_step_m = first_step_m(&hf, &material);
     let edge = edge_in_contact(&hf, depth_max);
     PlannedJob {
         input: JobInput {
@@ -616,8 +658,7 @@ pub fn sphere_job_plan(
     let (mesh0, _) = levels::mesh_and_control(level, &material, a, 1.0, force_target_n);
     let spacing = mesh0.h_fine_m / HEIGHTFIELD_POINTS_PER_H_FINE;
     let field = |half: f64| {
-        let mut n = (2.0 * half / spacing).ceil() as usize + 1;
-        n += 1 - n % 2;
+        let n = heightfield_points(half, spacing);
         (sphere_height_field(radius_m, half, n), n)
     };
     // Pass 1 over the whole lower hemisphere: depth limit.
@@ -630,8 +671,9 @@ pub fn sphere_job_plan(
         .max(FOOTPRINT_MARGIN * reach)
         .min(mesh0.half_width_m);
     let (height_field, n) = field(half);
-    let (mesh, control) =
+    let (mesh, mut control) =
         levels::mesh_and_control(level, &material, a, depth_max_m, force_target_n);
+    control.first_step_m = first_step_m(&height_field, &material);
     SphereJobPlan {
         input: JobInput {
             material,

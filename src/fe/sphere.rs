@@ -172,6 +172,22 @@ mod tests {
     }
 
     #[test]
+    fn sphere_plan_starts_near_one_newton_and_keeps_the_field_bounded() {
+        use crate::fe::levels::{tabor_contact_radius_m, AccuracyLevel, SMALL_FORCE_N};
+        let m = crate::fe::job::Material::copper();
+        let plan = crate::fe::prepare::sphere_job_plan(1e-3, m, AccuracyLevel::Draft, 5000.0, "t");
+        let a = tabor_contact_radius_m(&m, SMALL_FORCE_N);
+        // geometric depth of the footprint π a² on a sphere: a²/(2R)
+        let want = crate::fe::prepare::FIRST_STEP_PER_SMALL_FORCE_DEPTH * a * a / 2e-3;
+        let got = plan.input.control.first_step_m;
+        assert!((got / want - 1.0).abs() < 0.25, "{got} vs {want}");
+        assert!(plan.heightfield_n <= crate::fe::prepare::MAX_HEIGHTFIELD_POINTS);
+        assert_eq!(plan.heightfield_n % 2, 1);
+        // the block is sized from the capped contact radius (the sphere's R)
+        assert!((plan.input.mesh.half_width_m - 6e-3).abs() < 1e-12);
+    }
+
+    #[test]
     fn flat_punch_is_flat_inside_and_missing_outside() {
         let hf = flat_punch_height_field(1e-4, 2e-4, 5);
         assert_eq!(hf.height_m[2 * 5 + 2], 0.0);

@@ -82,6 +82,8 @@ N_STEPS = {{ n_steps }}                  # planned equal depth increments up to 
 NEWTON_RTOL = {{ newton_rtol }}          # converged when ‖R‖ ≤ rtol·‖f_contact‖
 MAX_NEWTON_ITS = {{ max_newton_its }}    # Newton iterations before a step is cut
 MAX_CUTBACKS = {{ max_cutbacks }}        # halvings allowed per step
+FIRST_STEP = {{ first_step_mm }}         # largest first depth increment, mm (0: 1/8 of the plan)
+STEP_PER_DEPTH = {{ max_step_per_depth }}  # largest increment / depth reached (0: no cap)
 SPLIT_TOP = {% if split_top %}True{% else %}False{% endif %}                   # contact face = the square |x|, |y| ≤ C of the top (as block.geo's tag 2)
 CONTACT_HALF_WIDTH = {{ contact_half_width_mm }}  # C, mm (used when SPLIT_TOP)
 QUAD_DEG = 2                             # cell rule of the plastic state (4 points, as FreeFEM's qfV2)
@@ -572,11 +574,15 @@ if RANK == 0:
     csv = open(STEPS_CSV, "w")
     csv.write("step,d_mm,F_N,area_mm2,newton_its,cutbacks\n")
     csv.flush()
-# planned increment DEPTH_MAX/N_STEPS; the first step is 1/8 of it and each step that converges
-# without a cut doubles the next one up to the plan (as the FreeFEM deck: steps at 1/8, 3/8, 7/8,
-# 15/8, … of it), so that the small-force end of the curve is resolved
+# planned increment DEPTH_MAX/N_STEPS; the first step is FIRST_STEP (at most 1/8 of the plan) and
+# each step that converges without a cut doubles the next one, up to the plan and up to
+# STEP_PER_DEPTH times the depth reached (as the FreeFEM deck), so that the small-force end of
+# the curve is resolved and the return map's error, first order in the relative increment, stays
+# bounded
 dd_plan = DEPTH_MAX / N_STEPS
-dd = dd_plan / 8
+dd_first = dd_plan / 8 if FIRST_STEP <= 0 else min(dd_plan / 8, FIRST_STEP)
+dd = dd_first
+dd_min = dd_first * 0.5 ** MAX_CUTBACKS                # smaller increments: the job has stalled
 d_conv, d_last = 0.0, 0.0                             # converged depth, its last increment
 u_conv = np.zeros_like(u.x.array)
 u_old = np.zeros_like(u.x.array)
@@ -604,6 +610,12 @@ while d_conv < DEPTH_MAX * (1 - 1e-9) and F_cur < FORCE_TARGET:
         log(f"  cut back: d = {d_new:.6g} mm, ‖R‖ = {rn:.3g} vs {NEWTON_RTOL:g}·{fcn:.3g}"
             f"{' (element inversion, min det F = %.3g)' % J_MIN[0] if inverted else ''}; "
             f"new increment {dd:.4g} mm")
+        if dd < dd_min and cuts <= MAX_CUTBACKS:
+            failed = True
+            fail_msg = (f"job {LABEL}: step {step + 1} at d = {d_new:.6g} mm: stalled, the depth "
+                        f"increment fell to {dd:.3g} mm, below {dd_min:.3g} mm (the first increment "
+                        f"halved {MAX_CUTBACKS} times); residual {rn:.4g} > {NEWTON_RTOL:g} x {fcn:.4g}")
+            break
         if cuts > MAX_CUTBACKS:
             failed = True
             if inverted:
@@ -630,6 +642,8 @@ while d_conv < DEPTH_MAX * (1 - 1e-9) and F_cur < FORCE_TARGET:
         f"cuts {cuts}, t = {time.time() - T_START:.1f} s")
     if cuts == 0:
         dd = min(dd_plan, 2 * dd)
+        if STEP_PER_DEPTH > 0:
+            dd = min(dd, max(dd_first, STEP_PER_DEPTH * d_conv))
     if F_cur >= FORCE_TARGET:
         reason = "force_target"
 

@@ -76,6 +76,8 @@ pub fn control(depth_max_m: f64, n_steps: usize) -> tribo::fe::job::Control {
         max_newton_its: 30,
         max_cutbacks: 6,
         kinematics: Default::default(),
+        first_step_m: 0.0,
+        max_step_per_depth: 0.0,
     }
 }
 

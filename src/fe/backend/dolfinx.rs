@@ -118,6 +118,8 @@ impl Dolfinx {
             "newton_rtol": num(c.newton_rtol),
             "max_newton_its": c.max_newton_its,
             "max_cutbacks": c.max_cutbacks,
+            "first_step_mm": num(c.first_step_m * 1e3),
+            "max_step_per_depth": num(c.max_step_per_depth),
             "split_top": split_top,
             "contact_half_width_mm": num(c_mm),
         });

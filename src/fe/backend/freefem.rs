@@ -140,6 +140,8 @@ impl FreeFem {
             "newton_rtol": num(c.newton_rtol),
             "max_newton_its": c.max_newton_its,
             "max_cutbacks": c.max_cutbacks,
+            "first_step_mm": num(c.first_step_m * 1e3),
+            "max_step_per_depth": num(c.max_step_per_depth),
         });
         render(DECK_TEMPLATE_NAME, DECK_TEMPLATE, &ctx)
     }

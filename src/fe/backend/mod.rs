@@ -574,6 +574,8 @@ pub(crate) fn unit_test_job(material: Material, block_depth_m: f64, label: &str)
             newton_rtol: 1e-6,
             max_newton_its: 25,
             max_cutbacks: 5,
+            first_step_m: 0.0,
+            max_step_per_depth: 0.0,
             kinematics: Default::default(),
         },
         height_field: HeightField {
