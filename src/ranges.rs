@@ -173,6 +173,21 @@ pub const SCALE_M_PER_UNIT: Range = Range {
     hi_inclusive: true,
     unit: "m per file unit",
 };
+/// Sanity flag threshold: the share of loaded particle-force evaluations
+/// beyond the library's last force point above which a run is flagged
+/// (`[sanity] max_extrapolated_fraction`). Beyond the last point the curve
+/// is extended along its last segment, which no FE job backs.
+pub const MAX_EXTRAPOLATED_FRACTION: Range = closed("max_extrapolated_fraction", 0.0, 1.0, "");
+/// Default of [`MAX_EXTRAPOLATED_FRACTION`]: 1 %.
+pub const DEFAULT_MAX_EXTRAPOLATED_FRACTION: f64 = 0.01;
+/// Sanity flag threshold: the share of the specimen footprint area outside
+/// the particle sector above which a run is flagged
+/// (`[sanity] max_uncovered_footprint_fraction`).
+pub const MAX_UNCOVERED_FOOTPRINT_FRACTION: Range =
+    closed("max_uncovered_footprint_fraction", 0.0, 1.0, "");
+/// Default of [`MAX_UNCOVERED_FOOTPRINT_FRACTION`]: 1 %.
+pub const DEFAULT_MAX_UNCOVERED_FOOTPRINT_FRACTION: f64 = 0.01;
+
 #[cfg(test)]
 mod tests {
     use super::*;

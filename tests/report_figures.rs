@@ -151,6 +151,7 @@ fn record(
         library: "analytic".into(),
         interpolation: "paper".into(),
         run_dir: String::new(),
+        sanity_flags: Vec::new(),
     }
 }
 

@@ -53,6 +53,12 @@ pub struct DoeArgs {
     /// there are kept); without it a folder that holds anything is refused.
     #[arg(long)]
     pub force: bool,
+    /// Exit non-zero when any run raises a physical sanity flag (no
+    /// contact, extrapolation beyond the library, footprint outside the
+    /// sector; each run's summary.json → sanity, doe.json → sanity_flags).
+    /// Without it the flags are warnings.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 fn parse_interpolation(s: &str) -> Result<InterpolationMode, String> {
@@ -130,6 +136,13 @@ pub fn run(args: DoeArgs) -> anyhow::Result<()> {
         outcome.files.doe_csv.display(),
         outcome.files.pngs.len()
     );
+    let mut flagged = Vec::new();
+    for rec in &outcome.runs {
+        for m in &rec.sanity_flags {
+            flagged.push(format!("{} seed {}: {m}", rec.scene, rec.seed));
+        }
+    }
+    let sanity = super::report_sanity("design", &flagged, args.strict);
     if !outcome.failures.is_empty() {
         anyhow::bail!(
             "{} of {} runs failed (listed in the report)",
@@ -137,5 +150,5 @@ pub fn run(args: DoeArgs) -> anyhow::Result<()> {
             outcome.failures.len() + outcome.runs.len()
         );
     }
-    Ok(())
+    sanity
 }

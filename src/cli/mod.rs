@@ -34,6 +34,27 @@ impl LengthUnit {
     }
 }
 
+/// Prints every sanity flag of a run to stderr ("warning: …", one line
+/// each, prefixed by `label`); with `strict` a run with flags is an error
+/// that repeats each flag's message.
+pub fn report_sanity(label: &str, messages: &[String], strict: bool) -> anyhow::Result<()> {
+    for m in messages {
+        eprintln!("warning: {label}: {m}");
+    }
+    if strict && !messages.is_empty() {
+        let mut text = format!(
+            "--strict: {label} raised {} sanity flag(s) (recorded in summary.json → sanity):",
+            messages.len()
+        );
+        for m in messages {
+            text.push_str("\n  - ");
+            text.push_str(m);
+        }
+        anyhow::bail!(text);
+    }
+    Ok(())
+}
+
 /// The text printed for a failed command: "Error: " and the message, then
 /// each cause that adds something (library errors already embed their
 /// cause's text, which would otherwise be printed twice).

@@ -32,6 +32,11 @@ pub struct RunArgs {
     /// there are kept); without it a folder that holds anything is refused.
     #[arg(long)]
     pub force: bool,
+    /// Exit non-zero when the run raises a physical sanity flag (no
+    /// contact, extrapolation beyond the library, footprint outside the
+    /// sector; summary.json → sanity). Without it the flags are warnings.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// Runs `tribo run`.
@@ -98,5 +103,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         None => println!("topography: not requested (no grid allocated)"),
     }
     println!("wrote {} files to {}", r.files.len(), args.out.display());
-    Ok(())
+    let sanity = tribo::dynamics::output::sanity(&r.sim);
+    super::report_sanity(
+        &format!("scene {}", scene.name),
+        &sanity.messages(),
+        args.strict,
+    )
 }

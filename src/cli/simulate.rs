@@ -72,6 +72,11 @@ pub struct SimulateArgs {
     /// there are kept); without it a folder that holds anything is refused.
     #[arg(long)]
     pub force: bool,
+    /// Exit non-zero when the run raises a physical sanity flag (no
+    /// contact, extrapolation beyond the library, footprint outside the
+    /// sector; summary.json → sanity). Without it the flags are warnings.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 fn apply_disable(cfg: &mut SimConfig, names: &[String]) -> anyhow::Result<()> {
@@ -250,5 +255,5 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         c.extrapolated_evaluations
     );
     println!("outputs in {}", args.out.display());
-    Ok(())
+    super::report_sanity("simulate", &s.sanity.messages(), args.strict)
 }

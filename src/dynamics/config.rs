@@ -34,6 +34,56 @@ pub struct Effects {
     /// Record per-particle histories (positions, rotations, λ, forces, Δz2);
     /// off: only the time series and the summary.
     pub particle_histories: bool,
+    /// What a particle held at the inlet edge carries (with `inlet_restraint`).
+    pub inlet_hold_load: InletHoldLoad,
+}
+
+/// The load on a particle held at the inlet edge (docs/model.md §2.3,
+/// "Inlet restraint"; the argument for the default is given there).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InletHoldLoad {
+    /// `F_k = q_k·F_load(h_edge, r_k)` at the edge gap `h_edge = z2 + full
+    /// chamfer rise`: the held particle is squeezed between the disc and the
+    /// chamfer edge and carries the specimen like any loaded particle.
+    #[default]
+    EdgeGap,
+    /// A held particle carries nothing: it only waits in front of the inlet
+    /// until the edge gap lets it in.
+    None,
+}
+
+impl InletHoldLoad {
+    /// The scene-file name.
+    pub fn name(self) -> &'static str {
+        match self {
+            InletHoldLoad::EdgeGap => "edge_gap",
+            InletHoldLoad::None => "none",
+        }
+    }
+}
+
+/// Thresholds of the physical sanity flags of a run's summary
+/// ([`super::output::Sanity`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SanityLimits {
+    /// Largest share of the loaded particle-force evaluations that may lie
+    /// beyond the library's last force point before the run is flagged.
+    pub max_extrapolated_fraction: f64,
+    /// Largest share of the specimen footprint area that may lie outside
+    /// the particle sector (never passed by a particle) before the run is
+    /// flagged.
+    pub max_uncovered_footprint_fraction: f64,
+}
+
+impl Default for SanityLimits {
+    fn default() -> Self {
+        SanityLimits {
+            max_extrapolated_fraction: ranges::DEFAULT_MAX_EXTRAPOLATED_FRACTION,
+            max_uncovered_footprint_fraction: ranges::DEFAULT_MAX_UNCOVERED_FOOTPRINT_FRACTION,
+        }
+    }
 }
 
 impl Default for Effects {
@@ -46,6 +96,7 @@ impl Default for Effects {
             reentry_redraw: true,
             initial_overlap_redraw: true,
             particle_histories: true,
+            inlet_hold_load: InletHoldLoad::EdgeGap,
         }
     }
 }
@@ -105,6 +156,8 @@ pub struct SimConfig {
     pub max_step_s: Option<f64>,
     /// The switchable effects.
     pub effects: Effects,
+    /// Thresholds of the sanity flags in the summary.
+    pub sanity: SanityLimits,
 }
 
 /// A prescribed initial particle state (for [`super::sim::simulate_with`]).
@@ -146,6 +199,7 @@ impl Default for SimConfig {
             settle_travel_m: 0.0,
             max_step_s: None,
             effects: Effects::default(),
+            sanity: SanityLimits::default(),
         }
     }
 }
@@ -193,6 +247,18 @@ impl SimConfig {
         ranged(&ranges::GRAVITY_M_PER_S2, self.gravity_m_per_s2)?;
         ranged(&ranges::RTOL, self.rtol)?;
         ranged(&ranges::CHAMFER_ANGLE_DEG, self.chamfer_angle_deg)?;
+        ranges::MAX_EXTRAPOLATED_FRACTION
+            .check_as(
+                "sanity.max_extrapolated_fraction",
+                self.sanity.max_extrapolated_fraction,
+            )
+            .map_err(conv)?;
+        ranges::MAX_UNCOVERED_FOOTPRINT_FRACTION
+            .check_as(
+                "sanity.max_uncovered_footprint_fraction",
+                self.sanity.max_uncovered_footprint_fraction,
+            )
+            .map_err(conv)?;
         for (k, v) in self.disc_centre_m.iter().enumerate() {
             ranges::DISC_CENTRE_M
                 .check_as(&format!("disc_centre_m[{k}]"), *v)

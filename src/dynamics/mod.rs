@@ -64,7 +64,7 @@ pub mod particles;
 pub mod sim;
 pub mod tribometer;
 
-pub use config::{Effects, InitialParticle, SimConfig};
+pub use config::{Effects, InitialParticle, InletHoldLoad, SanityLimits, SimConfig};
 pub use sim::{simulate, simulate_with, SimResult};
 
 /// Errors of the dynamics stage.

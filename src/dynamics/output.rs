@@ -204,6 +204,8 @@ pub struct Summary {
     pub momentum_check_window: MomentumCheck,
     /// Counters (steps, events, redraws, extrapolations).
     pub counters: Counters,
+    /// Physical sanity flags and their figures.
+    pub sanity: Sanity,
     /// Inputs and versions.
     pub provenance: RunProvenance,
     /// Wall time of the simulation, s. Not part of `summary.json` (which
@@ -237,8 +239,173 @@ pub fn summary(result: &SimResult, provenance: RunProvenance) -> Summary {
         momentum_check: result.momentum.clone(),
         momentum_check_window: result.momentum_window.clone(),
         counters: result.counters.clone(),
+        sanity: sanity(result),
         provenance,
         wall_time_s: result.wall_time_s,
+    }
+}
+
+/// Which physical sanity check a run failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SanityKind {
+    /// No particle ever carried the specimen.
+    NoContact,
+    /// Too many loaded force evaluations beyond the library's force range.
+    Extrapolation,
+    /// Part of the specimen footprint lies outside the particle sector.
+    FootprintOutsideSector,
+}
+
+/// One raised sanity flag.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SanityFlag {
+    /// The check.
+    pub kind: SanityKind,
+    /// What happened, with the figures and what to do.
+    pub message: String,
+}
+
+/// The physical sanity checks of a run (`summary.json` → `sanity`): the
+/// figures behind every check and the flags raised. A flagged run is still
+/// written; `--strict` turns flags into a non-zero exit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Sanity {
+    /// Flags raised (empty: every check passed).
+    pub flags: Vec<SanityFlag>,
+    /// Time of the first particle contact, s (None: never).
+    pub first_contact_t_s: Option<f64>,
+    /// Time of the statistics window with no loaded particle, s.
+    pub time_without_contact_s: f64,
+    /// The same as a share of the statistics window.
+    pub time_without_contact_fraction: f64,
+    /// Loaded particle-force evaluations (F_load > 0).
+    pub loaded_force_evaluations: u64,
+    /// Of these, beyond the library's last force point.
+    pub extrapolated_evaluations: u64,
+    /// extrapolated / loaded evaluations (0 without loaded evaluations).
+    pub extrapolated_fraction: f64,
+    /// Threshold of `extrapolated_fraction`.
+    pub max_extrapolated_fraction: f64,
+    /// Largest loading force of one particle at an output time, N.
+    pub max_particle_f_load_n: f64,
+    /// Share of the specimen footprint area outside the particle sector.
+    pub uncovered_footprint_fraction: f64,
+    /// Threshold of `uncovered_footprint_fraction`.
+    pub max_uncovered_footprint_fraction: f64,
+}
+
+impl Sanity {
+    /// The flags' messages, one line each.
+    pub fn messages(&self) -> Vec<String> {
+        self.flags.iter().map(|f| f.message.clone()).collect()
+    }
+}
+
+/// Share of the specimen footprint (|x| ≤ W/2, |y| ≤ L/2) outside the
+/// annular particle sector, by the midpoint rule on a 400 × 400 grid.
+pub fn uncovered_footprint_fraction(cfg: &SimConfig) -> f64 {
+    let n = 400;
+    let (w, l) = (cfg.specimen_width_x_m, cfg.specimen_length_y_m);
+    let [xc, yc] = cfg.disc_centre_m;
+    let mut outside = 0usize;
+    for i in 0..n {
+        let x = -0.5 * w + w * (i as f64 + 0.5) / n as f64;
+        for j in 0..n {
+            let y = -0.5 * l + l * (j as f64 + 0.5) / n as f64;
+            let (dx, dy) = (x - xc, y - yc);
+            let rho = dx.hypot(dy);
+            let theta = dy.atan2(dx);
+            let inside = rho >= cfg.sector_r_min_m
+                && rho <= cfg.sector_r_max_m
+                && theta >= cfg.sector_theta_min_rad
+                && theta <= cfg.sector_theta_max_rad;
+            if !inside {
+                outside += 1;
+            }
+        }
+    }
+    outside as f64 / (n * n) as f64
+}
+
+/// The physical sanity checks of a run: no contact at all, extrapolation
+/// beyond the library on more than `sanity.max_extrapolated_fraction` of
+/// the loaded force evaluations, a footprint share above
+/// `sanity.max_uncovered_footprint_fraction` outside the particle sector.
+pub fn sanity(result: &SimResult) -> Sanity {
+    let cfg = &result.config;
+    let c = &result.counters;
+    let ts = &result.timeseries;
+    let i0 = result.stats_start_index.min(ts.t_s.len());
+    let n_window = ts.n_loaded.len() - i0;
+    let n_free = ts.n_loaded[i0..].iter().filter(|&&n| n == 0).count();
+    let free_fraction = if n_window > 0 {
+        n_free as f64 / n_window as f64
+    } else {
+        0.0
+    };
+    let window_s = ts.t_s.last().copied().unwrap_or(0.0) - ts.t_s.get(i0).copied().unwrap_or(0.0);
+    let extrapolated_fraction = if c.loaded_force_evaluations > 0 {
+        c.extrapolated_evaluations as f64 / c.loaded_force_evaluations as f64
+    } else {
+        0.0
+    };
+    let uncovered = uncovered_footprint_fraction(cfg);
+    let lim = &cfg.sanity;
+    let mut flags = Vec::new();
+    let no_contact = c.first_contact_t_s.is_none() && c.loaded_force_evaluations == 0;
+    if no_contact {
+        flags.push(SanityFlag {
+            kind: SanityKind::NoContact,
+            message: format!(
+                "no particle touched the specimen in {:.4} s: it fell from h0 = {:.4e} m to                  {:.4e} m without contact; lower tribometer.h0_initial_m, raise travel_m or                  check the sector",
+                cfg.duration_s(),
+                cfg.h0_initial_m,
+                ts.h0_m.last().copied().unwrap_or(f64::NAN)
+            ),
+        });
+    }
+    if extrapolated_fraction > lim.max_extrapolated_fraction {
+        flags.push(SanityFlag {
+            kind: SanityKind::Extrapolation,
+            message: format!(
+                "{:.2} % of the loaded force evaluations ({} of {}) lay beyond the curve                  library's last force point (sanity.max_extrapolated_fraction = {} %); the                  largest particle load was {:.4e} N: use a library with a higher force                  target, more particles or a lower F_g",
+                100.0 * extrapolated_fraction,
+                c.extrapolated_evaluations,
+                c.loaded_force_evaluations,
+                100.0 * lim.max_extrapolated_fraction,
+                c.max_particle_f_load_unweighted_n
+            ),
+        });
+    }
+    if uncovered > lim.max_uncovered_footprint_fraction {
+        flags.push(SanityFlag {
+            kind: SanityKind::FootprintOutsideSector,
+            message: format!(
+                "{:.2} % of the specimen footprint lies outside the particle sector                  (ρ ∈ [{}, {}] m, θ ∈ [{}, {}] rad about ({}, {}) m), where no particle ever                  passes (sanity.max_uncovered_footprint_fraction = {} %); widen the sector or                  move the disc centre",
+                100.0 * uncovered,
+                cfg.sector_r_min_m,
+                cfg.sector_r_max_m,
+                cfg.sector_theta_min_rad,
+                cfg.sector_theta_max_rad,
+                cfg.disc_centre_m[0],
+                cfg.disc_centre_m[1],
+                100.0 * lim.max_uncovered_footprint_fraction
+            ),
+        });
+    }
+    Sanity {
+        flags,
+        first_contact_t_s: c.first_contact_t_s,
+        time_without_contact_s: free_fraction * window_s,
+        time_without_contact_fraction: free_fraction,
+        loaded_force_evaluations: c.loaded_force_evaluations,
+        extrapolated_evaluations: c.extrapolated_evaluations,
+        extrapolated_fraction,
+        max_extrapolated_fraction: lim.max_extrapolated_fraction,
+        max_particle_f_load_n: c.max_particle_f_load_unweighted_n,
+        uncovered_footprint_fraction: uncovered,
+        max_uncovered_footprint_fraction: lim.max_uncovered_footprint_fraction,
     }
 }
 

@@ -109,6 +109,10 @@ pub struct RunRecord {
     pub interpolation: String,
     /// Folder of this run's own outputs, relative to the DOE folder.
     pub run_dir: String,
+    /// The run's physical sanity flags (summary.json → `sanity`), one
+    /// message each; empty when every check passed.
+    #[serde(default)]
+    pub sanity_flags: Vec<String>,
 }
 
 fn paper_interpolation() -> String {
@@ -1321,6 +1325,7 @@ mod tests {
             library: "x".into(),
             interpolation: "paper".into(),
             run_dir: String::new(),
+            sanity_flags: Vec::new(),
         }
     }
 

@@ -22,6 +22,8 @@ struct SceneFile {
     seed: u64,
     effects: Vec<toml::Spanned<String>>,
     #[serde(default)]
+    inlet_hold_load: crate::dynamics::config::InletHoldLoad,
+    #[serde(default)]
     particle: ParticleSpec,
     #[serde(default)]
     materials: MaterialsSpec,
@@ -37,6 +39,8 @@ struct SceneFile {
     integrator: IntegratorSpec,
     #[serde(default)]
     topography: TopographySpec,
+    #[serde(default)]
+    sanity: crate::dynamics::config::SanityLimits,
 }
 
 impl Scene {
@@ -86,6 +90,7 @@ impl Scene {
             description: raw.description,
             seed: raw.seed,
             effects,
+            inlet_hold_load: raw.inlet_hold_load,
             particle: raw.particle,
             materials: raw.materials,
             fe: raw.fe,
@@ -94,6 +99,7 @@ impl Scene {
             operating: raw.operating,
             integrator: raw.integrator,
             topography: raw.topography,
+            sanity: raw.sanity,
         };
         scene.validate(origin).map_err(|e| match e {
             SceneError::Invalid {
@@ -132,6 +138,7 @@ impl Scene {
                 .into_iter()
                 .map(|n| toml::Spanned::new(0..0, n))
                 .collect(),
+            inlet_hold_load: self.inlet_hold_load,
             particle: self.particle.clone(),
             materials: self.materials,
             fe: self.fe.clone(),
@@ -140,6 +147,7 @@ impl Scene {
             operating: self.operating.clone(),
             integrator: self.integrator.clone(),
             topography: self.topography.clone(),
+            sanity: self.sanity,
         };
         // Serialising plain structs of numbers, strings and arrays cannot fail.
         toml::to_string_pretty(&raw).unwrap_or_else(|e| format!("# serialisation failed: {e}\n"))

@@ -381,6 +381,9 @@ pub fn run_scene(
             "momentum_check_window": dyn_summary.momentum_check_window,
             "steps_accepted": dyn_summary.counters.steps_accepted,
             "extrapolated_evaluations": dyn_summary.counters.extrapolated_evaluations,
+            "inlet_hold_load": scene.inlet_hold_load,
+            "held_force_share": dyn_summary.counters.held_force_share,
+            "sanity": dyn_summary.sanity,
         },
         "topography": run.depth.as_ref().map(|m| serde_json::json!({
             "max_depth_m": m.max_depth_m(),
@@ -448,6 +451,7 @@ impl SceneRun {
             library: self.library_label.clone(),
             interpolation: self.interpolation.as_str().to_owned(),
             run_dir: run_dir.to_owned(),
+            sanity_flags: crate::dynamics::output::sanity(&self.sim).messages(),
         };
         let samples = RunSamples {
             fn_n: RunSamples::thin(&ts.fn_n[i0..]),

@@ -391,6 +391,9 @@ pub struct Scene {
     pub seed: u64,
     /// The effects to compute.
     pub effects: EffectSet,
+    /// `inlet_hold_load`: what a particle held at the inlet edge carries
+    /// (used with the `inlet_restraint` effect; docs/model.md §2.3).
+    pub inlet_hold_load: crate::dynamics::config::InletHoldLoad,
     /// `[particle]`.
     pub particle: ParticleSpec,
     /// `[materials]`.
@@ -407,6 +410,8 @@ pub struct Scene {
     pub integrator: IntegratorSpec,
     /// `[topography]`.
     pub topography: TopographySpec,
+    /// `[sanity]`: thresholds of the physical sanity flags of the summary.
+    pub sanity: crate::dynamics::config::SanityLimits,
 }
 
 pub(super) fn default_seed() -> u64 {
@@ -421,6 +426,7 @@ impl Default for Scene {
             description: String::new(),
             seed: default_seed(),
             effects: EffectSet::paper(),
+            inlet_hold_load: Default::default(),
             particle: ParticleSpec::default(),
             materials: MaterialsSpec::default(),
             fe: FeSpec::default(),
@@ -429,6 +435,7 @@ impl Default for Scene {
             operating: OperatingSpec::default(),
             integrator: IntegratorSpec::default(),
             topography: TopographySpec::default(),
+            sanity: Default::default(),
         }
     }
 }

@@ -47,7 +47,9 @@ impl Scene {
                 initial_overlap_redraw: e.contains(Effect::InitialRedraw),
                 particle_histories: e.contains(Effect::ParticleHistories)
                     || e.contains(Effect::Topography),
+                inlet_hold_load: self.inlet_hold_load,
             },
+            sanity: self.sanity,
             // Fields the scene does not set (the dynamics stage may add
             // some) keep the dynamics defaults.
             ..Default::default()
@@ -72,6 +74,7 @@ impl Scene {
             "description": self.description,
             "seed": self.seed,
             "effects": self.effects.names(),
+            "inlet_hold_load": self.inlet_hold_load,
             "particle": self.particle,
             "materials": self.materials,
             "fe": self.fe,
@@ -80,6 +83,7 @@ impl Scene {
             "operating": self.operating,
             "integrator": self.integrator,
             "topography": self.topography,
+            "sanity": self.sanity,
         })
     }
 

@@ -82,6 +82,8 @@ pub struct Counters {
     pub inlet_holds: u64,
     /// Held particles released.
     pub inlet_releases: u64,
+    /// Particle force evaluations with a load (F_load > 0).
+    pub loaded_force_evaluations: u64,
     /// Force evaluations beyond the last library point (all rhs evaluations).
     pub extrapolated_evaluations: u64,
     /// Output samples (particle, time) whose force or Δz2 lay beyond the library.
@@ -90,6 +92,9 @@ pub struct Counters {
     /// unweighted, i.e. before the load/unload weight q (the particle traces
     /// of `timeseries.png` show q·F_load).
     pub max_particle_f_load_unweighted_n: f64,
+    /// Share of Σ F_N over the output times of the statistics window
+    /// carried by particles held at the inlet edge (0 when no force).
+    pub held_force_share: f64,
     /// Time of the first contact onset, s (None: no contact).
     pub first_contact_t_s: Option<f64>,
     /// Smallest accepted step, s.
@@ -504,6 +509,7 @@ pub fn simulate_with(
         }
     }
     // Final sample at T if the output grid ends there.
+    let held_force_share = out.held_force_share();
     let ts = out.ts;
     let stats_start = out.stats_start;
     let momentum = momentum_check(cfg, &ts, 0, v0);
@@ -511,6 +517,7 @@ pub fn simulate_with(
     let mut counters = model.c.clone();
     counters.extrapolated_output_samples = out.extrapolated_samples;
     counters.max_particle_f_load_unweighted_n = out.max_particle_f_load_unweighted_n;
+    counters.held_force_share = held_force_share;
     Ok(SimResult {
         config: cfg.clone(),
         timeseries: ts,

@@ -3,7 +3,7 @@
 
 use super::{equation_of_motion_eq3, load_weight_eq2, switch_threshold_m, Counters};
 use crate::curves::eval::{CurveTable, Interpolant};
-use crate::dynamics::config::SimConfig;
+use crate::dynamics::config::{InletHoldLoad, SimConfig};
 use crate::dynamics::integrator::StructuredJacobian;
 use crate::dynamics::particles::{draw_rotation, sample_radius_eq4, Motion, ParticleState, Sector};
 use crate::dynamics::tribometer::{EntryEdge, Tribometer};
@@ -99,7 +99,8 @@ impl<'a> Model<'a> {
     /// Force of active or held particle k at time t (Eq. 2 weighting, §1.4
     /// inversion). A held particle sits at the inlet edge: its gap is
     /// `h_edge = z2 + full chamfer rise` (the same number as its release
-    /// test in [`Self::event_state`]), so its force is continuous at release.
+    /// test in [`Self::event_state`]), so its force is continuous at release;
+    /// it carries that force only under [`InletHoldLoad::EdgeGap`].
     #[inline]
     pub(super) fn particle_force(&mut self, k: usize, t: f64, z2: f64, v: f64, phi: f64) -> PForce {
         let slot = &mut self.slots[k];
@@ -129,7 +130,9 @@ impl<'a> Model<'a> {
             out.phi_dot = speed1 / h;
             out.dphi_dz = -speed1 / (h * h);
         }
-        if h < h0 {
+        let carries = st.motion != Motion::Held
+            || self.cfg.effects.inlet_hold_load == InletHoldLoad::EdgeGap;
+        if carries && h < h0 {
             let fl = curve.force_load_n(h, &mut st.segment_hint);
             let (q, dq) = if self.cfg.effects.load_unload_weighting {
                 load_weight_eq2(v, speed1)
@@ -175,6 +178,9 @@ impl<'a> Model<'a> {
             };
             let p = self.particle_force(k, t, z2, v, y[3 + k]);
             self.c.particle_force_evaluations += 1;
+            if p.f_load_n > 0.0 {
+                self.c.loaded_force_evaluations += 1;
+            }
             if p.extrapolated {
                 self.c.extrapolated_evaluations += 1;
             }
@@ -335,8 +341,10 @@ impl<'a> Model<'a> {
                     self.set_motion(k, Motion::Held);
                     self.slots[k].st.in_footprint = false;
                     self.c.inlet_holds += 1;
-                    // Held = squeezed at the edge = loaded (module docs).
-                    self.c.first_contact_t_s.get_or_insert(t);
+                    if self.cfg.effects.inlet_hold_load == InletHoldLoad::EdgeGap {
+                        // Held = squeezed at the edge = loaded (module docs).
+                        self.c.first_contact_t_s.get_or_insert(t);
+                    }
                 } else {
                     self.slots[k].st.in_footprint = true;
                     self.c.footprint_entries += 1;

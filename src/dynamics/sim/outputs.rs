@@ -18,10 +18,23 @@ pub(super) struct Outputs {
     pub(super) stats_start: usize,
     pub(super) extrapolated_samples: u64,
     pub(super) max_particle_f_load_unweighted_n: f64,
+    /// Σ F_N of held particles and of all particles over the output times
+    /// of the statistics window, N.
+    pub(super) held_force_sum_n: f64,
+    pub(super) total_force_sum_n: f64,
     pub(super) yi: Vec<f64>,
 }
 
 impl Outputs {
+    /// Share of the sampled force carried by held particles.
+    pub(super) fn held_force_share(&self) -> f64 {
+        if self.total_force_sum_n > 0.0 {
+            self.held_force_sum_n / self.total_force_sum_n
+        } else {
+            0.0
+        }
+    }
+
     pub(super) fn new(cfg: &SimConfig, n_out: usize) -> Self {
         let t_settle = cfg.settle_travel_m / cfg.v_t_m_per_s;
         let stats_start =
@@ -37,6 +50,8 @@ impl Outputs {
             stats_start,
             extrapolated_samples: 0,
             max_particle_f_load_unweighted_n: 0.0,
+            held_force_sum_n: 0.0,
+            total_force_sum_n: 0.0,
             yi: vec![0.0; 3 + cfg.n_particles],
         }
     }
@@ -95,6 +110,12 @@ impl Outputs {
                     (PForce::default(), 0.0, false)
                 };
                 f_n += p.f_n;
+                if self.next >= self.stats_start {
+                    self.total_force_sum_n += p.f_n;
+                    if model.slots[k].st.motion == Motion::Held {
+                        self.held_force_sum_n += p.f_n;
+                    }
+                }
                 if p.f_load_n > 0.0 {
                     n_loaded += 1;
                 }
