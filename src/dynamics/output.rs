@@ -358,7 +358,9 @@ pub fn sanity(result: &SimResult) -> Sanity {
         flags.push(SanityFlag {
             kind: SanityKind::NoContact,
             message: format!(
-                "no particle touched the specimen in {:.4} s: it fell from h0 = {:.4e} m to                  {:.4e} m without contact; lower tribometer.h0_initial_m, raise travel_m or                  check the sector",
+                "no particle touched the specimen in {:.4} s: it fell from h0 = {:.4e} m to \
+                 {:.4e} m without contact; lower tribometer.h0_initial_m, raise travel_m or \
+                 check the sector",
                 cfg.duration_s(),
                 cfg.h0_initial_m,
                 ts.h0_m.last().copied().unwrap_or(f64::NAN)
@@ -369,7 +371,10 @@ pub fn sanity(result: &SimResult) -> Sanity {
         flags.push(SanityFlag {
             kind: SanityKind::Extrapolation,
             message: format!(
-                "{:.2} % of the loaded force evaluations ({} of {}) lay beyond the curve                  library's last force point (sanity.max_extrapolated_fraction = {} %); the                  largest particle load was {:.4e} N: use a library with a higher force                  target, more particles or a lower F_g",
+                "{:.2} % of the loaded force evaluations ({} of {}) lay beyond the curve \
+                 library's last force point (sanity.max_extrapolated_fraction = {} %); the \
+                 largest particle load was {:.4e} N: use a library with a higher force target, \
+                 more particles or a lower F_g",
                 100.0 * extrapolated_fraction,
                 c.extrapolated_evaluations,
                 c.loaded_force_evaluations,
@@ -382,7 +387,10 @@ pub fn sanity(result: &SimResult) -> Sanity {
         flags.push(SanityFlag {
             kind: SanityKind::FootprintOutsideSector,
             message: format!(
-                "{:.2} % of the specimen footprint lies outside the particle sector                  (ρ ∈ [{}, {}] m, θ ∈ [{}, {}] rad about ({}, {}) m), where no particle ever                  passes (sanity.max_uncovered_footprint_fraction = {} %); widen the sector or                  move the disc centre",
+                "{:.2} % of the specimen footprint lies outside the particle sector (ρ ∈ [{}, \
+                 {}] m, θ ∈ [{}, {}] rad about ({}, {}) m), where no particle ever passes \
+                 (sanity.max_uncovered_footprint_fraction = {} %); widen the sector or move the \
+                 disc centre",
                 100.0 * uncovered,
                 cfg.sector_r_min_m,
                 cfg.sector_r_max_m,
@@ -868,7 +876,8 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
                 .draw()
                 .map_err(msg)?;
             let note = format!(
-                "{k_traced} most loaded particles by time-mean q·F_load; q = load/unload weight; sampled every {} output times",
+                "{k_traced} most loaded particles by time-mean q·F_load; q = load/unload \
+                 weight; sampled every {} output times",
                 cfg.history_stride
             );
             let (px, py) = chart.plotting_area().get_pixel_range();

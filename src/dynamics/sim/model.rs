@@ -130,8 +130,8 @@ impl<'a> Model<'a> {
             out.phi_dot = speed1 / h;
             out.dphi_dz = -speed1 / (h * h);
         }
-        let carries = st.motion != Motion::Held
-            || self.cfg.effects.inlet_hold_load == InletHoldLoad::EdgeGap;
+        let carries =
+            st.motion != Motion::Held || self.cfg.effects.inlet_hold_load == InletHoldLoad::EdgeGap;
         if carries && h < h0 {
             let fl = curve.force_load_n(h, &mut st.segment_hint);
             let (q, dq) = if self.cfg.effects.load_unload_weighting {
