@@ -1,11 +1,15 @@
-//! The inlet hold carries load (model choice in `tribo::dynamics`): a
-//! specimen whose gap closes below every particle's height comes to rest
-//! on the particles held at the inlet edge instead of falling without
-//! limit. Analytic ellipsoid library (never FE results).
+//! The inlet hold carries load by default (`inlet_hold_load = "edge_gap"`,
+//! model choice in `tribo::dynamics`): a specimen whose gap closes below
+//! every particle's height comes to rest on the particles held at the inlet
+//! edge instead of falling without limit. With `inlet_hold_load = "none"`
+//! held particles carry nothing; runs without held particles do not depend
+//! on the choice. Analytic ellipsoid library (never FE results).
 
 use nalgebra::Vector3;
 use tribo::curves::{analytic, eval::CurveTable};
-use tribo::dynamics::{simulate_with, InitialParticle, SimConfig};
+use tribo::dynamics::{
+    simulate, simulate_with, DynamicsError, InitialParticle, InletHoldLoad, SimConfig,
+};
 
 fn identity_rows() -> [[f64; 3]; 3] {
     [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
@@ -46,6 +50,7 @@ fn specimen_rests_on_particles_held_at_the_inlet_edge() {
     let r = simulate_with(&cfg, &table, &init).unwrap();
     let c = &r.counters;
     assert_eq!(c.inlet_holds, 3, "{c:?}");
+    assert_eq!(c.held_force_share, 1.0, "only held particles carry: {c:?}");
     assert_eq!(c.inlet_releases, 0, "{c:?}");
     assert_eq!(c.footprint_entries, 0, "{c:?}");
 
@@ -115,4 +120,146 @@ fn specimen_rests_on_particles_held_at_the_inlet_edge() {
         assert!(s.dz2_m > 0.0);
     }
     assert_eq!(seen, 3, "histories at the last output time");
+}
+
+fn ellipsoid_table() -> CurveTable {
+    let lib =
+        analytic::ellipsoid_library(1.06e-3, 1.6e-3, 2.45e-3, &analytic::default_force_grid_n())
+            .unwrap();
+    CurveTable::new(&lib, "analytic").unwrap()
+}
+
+/// Three ellipsoids standing upright just before the inlet edge (held on
+/// arrival: the edge gap is 1 µm below their height) and, with
+/// `with_centre`, two more under the specimen centre.
+fn held_setup(with_centre: bool) -> (SimConfig, Vec<InitialParticle>) {
+    let mut cfg = SimConfig {
+        n_particles: if with_centre { 5 } else { 3 },
+        f_g_n: 300.0,
+        travel_m: 0.01,
+        rtol: 1e-6,
+        ..Default::default()
+    };
+    let rise = cfg.chamfer_width_m * cfg.chamfer_angle_deg.to_radians().tan();
+    cfg.h0_initial_m = 4.9e-3 - rise - 1e-6;
+    let half_y = 0.5 * cfg.specimen_length_y_m;
+    let mut init: Vec<InitialParticle> = [0.095, 0.1, 0.105]
+        .iter()
+        .map(|&rho: &f64| InitialParticle {
+            rho_m: rho,
+            theta_rad: (-half_y / rho).asin() - 1e-4,
+            rot_body_to_world: identity_rows(),
+        })
+        .collect();
+    if with_centre {
+        // Lying on their side (h*(0) = 2·1.6 mm), well under the gap.
+        let side = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]];
+        for rho in [0.098, 0.102] {
+            init.push(InitialParticle {
+                rho_m: rho,
+                theta_rad: 0.0,
+                rot_body_to_world: side,
+            });
+        }
+    }
+    (cfg, init)
+}
+
+#[test]
+fn without_hold_load_held_particles_carry_nothing() {
+    let table = ellipsoid_table();
+    // Only held particles: with no hold load nothing carries the specimen,
+    // and its landing on the disc is a detected error, not z2 < 0.
+    let (mut cfg, init) = held_setup(false);
+    cfg.effects.inlet_hold_load = InletHoldLoad::None;
+    match simulate_with(&cfg, &table, &init) {
+        Err(DynamicsError::SpecimenOnDisc { z2_m, .. }) => assert!(z2_m <= 0.0),
+        other => panic!(
+            "expected SpecimenOnDisc, got {:?}",
+            other.map(|r| r.counters)
+        ),
+    }
+
+    // Held particles (4.9 mm) plus two lying ones (3.2 mm) under the
+    // centre: under "none" the held ones carry 0 (every held sample: λ = 1,
+    // F = 0) and the specimen sinks onto the lying ones; under "edge_gap"
+    // it rests on the taller held ones, which carry (nearly) all of it.
+    let (mut cfg, init) = held_setup(true);
+    cfg.effects.inlet_hold_load = InletHoldLoad::None;
+    let none = simulate_with(&cfg, &table, &init).unwrap();
+    assert_eq!(none.counters.inlet_holds, 3, "{:?}", none.counters);
+    assert_eq!(none.counters.held_force_share, 0.0);
+    let held: Vec<_> = none.histories.iter().filter(|s| s.lambda == 1.0).collect();
+    assert!(!held.is_empty());
+    assert!(held
+        .iter()
+        .all(|s| s.f_n == 0.0 && s.f_load_n == 0.0 && s.dz2_m == 0.0));
+    let mean = |r: &tribo::dynamics::SimResult| {
+        r.timeseries.fn_n.iter().sum::<f64>() / r.timeseries.fn_n.len() as f64
+    };
+    assert!(
+        (mean(&none) / cfg.f_g_n - 1.0).abs() < 0.05,
+        "{}",
+        mean(&none)
+    );
+
+    cfg.effects.inlet_hold_load = InletHoldLoad::EdgeGap;
+    let edge = simulate_with(&cfg, &table, &init).unwrap();
+    let share = edge.counters.held_force_share;
+    assert!(share > 0.9, "held share {share}");
+    let min_h0 = |r: &tribo::dynamics::SimResult| {
+        r.timeseries
+            .h0_m
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert!(
+        min_h0(&edge) > min_h0(&none),
+        "{} vs {}",
+        min_h0(&edge),
+        min_h0(&none)
+    );
+}
+
+#[test]
+fn the_choice_changes_nothing_without_held_particles_and_defaults_to_edge_gap() {
+    let table = ellipsoid_table();
+    // The inlet restraint off: no particle is ever held, so both choices
+    // give bit-identical runs.
+    let mut cfg = SimConfig {
+        n_particles: 10,
+        travel_m: 0.05,
+        ..Default::default()
+    };
+    cfg.effects.inlet_restraint = false;
+    let a = simulate(&cfg, &table).unwrap();
+    cfg.effects.inlet_hold_load = InletHoldLoad::None;
+    let b = simulate(&cfg, &table).unwrap();
+    assert_eq!(a.counters.inlet_holds, 0);
+    assert_eq!(a.timeseries.fn_n, b.timeseries.fn_n);
+    assert_eq!(a.timeseries.h0_m, b.timeseries.h0_m);
+    // The default, also of a configuration written before the key existed.
+    assert_eq!(
+        SimConfig::default().effects.inlet_hold_load,
+        InletHoldLoad::EdgeGap
+    );
+    let old: SimConfig = serde_json::from_str(r#"{"effects": {"rolling": true}}"#).unwrap();
+    assert_eq!(old.effects.inlet_hold_load, InletHoldLoad::EdgeGap);
+    let none: SimConfig =
+        serde_json::from_str(r#"{"effects": {"inlet_hold_load": "none"}}"#).unwrap();
+    assert_eq!(none.effects.inlet_hold_load, InletHoldLoad::None);
+    // The scene key, recorded in the scene's JSON and the dynamics config.
+    let s = tribo::scene::Scene::parse(
+        "effects = [\"inlet_restraint\"]\ninlet_hold_load = \"none\"\n",
+        "t.toml",
+        "t",
+    )
+    .unwrap();
+    assert_eq!(s.sim_config().effects.inlet_hold_load, InletHoldLoad::None);
+    assert_eq!(s.to_json()["inlet_hold_load"], "none");
+    let e = tribo::scene::Scene::parse("effects = []\ninlet_hold_load = \"half\"\n", "t.toml", "t")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("t.toml:2") && e.contains("edge_gap"), "{e}");
 }

@@ -52,10 +52,14 @@
 //! rest with the specimen). It is released (an event located like the
 //! contact events) when `h*_k(0) ≤ h_edge`, where its force is 0: the
 //! force is continuous at release and jumps on only at the scheduled
-//! hold (entry) event. Without this, a specimen whose gap closed below
-//! every particle's height fell without limit onto held, force-free
-//! particles; with it the specimen rests on the held particles and
-//! "loaded", "rolling/held" and "too tall to enter" agree.
+//! hold (entry) event. With force-free held particles, a specimen whose
+//! gap closed below every particle's height would fall onto the disc; with
+//! the hold load it rests on the held particles and "loaded",
+//! "rolling/held" and "too tall to enter" agree. The scene key
+//! `inlet_hold_load = "none"` ([`config::InletHoldLoad::None`]) selects the
+//! force-free hold (a specimen that then reaches the disc ends the run with
+//! [`DynamicsError::SpecimenOnDisc`]); docs/validation/inlet-hold.md
+//! compares both on the paper's tests.
 
 pub mod config;
 pub mod integrator;
