@@ -141,3 +141,67 @@ fn a_backend_pointed_at_a_missing_solver_names_it_and_its_install_command() {
     assert!(msg.contains("freefem++"), "{msg}");
     assert!(!a.path().join("solver_decks").exists(), "nothing written");
 }
+
+#[test]
+fn an_inconsistent_orientation_set_is_refused_before_any_job_folder_is_written() {
+    use tribo::fe::prepare::{check_orientation_set, prepare_with_set};
+    use tribo::particle::support::OrientationSet;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let load = |p: &Path| -> OrientationSet {
+        serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+    };
+    let good = dir.join("good/orientations-6.json");
+    assert_eq!(
+        check_orientation_set(&load(&good), "good").unwrap(),
+        [1, 0, 3, 2, 5, 4]
+    );
+    for (file, problem) in [
+        (
+            "missing-antipode.json",
+            "orientation 4 r = [0.0, 0.0, 1.0] has no antipode",
+        ),
+        (
+            "mismatched-pair.json",
+            "orientation 2 (h_p = 3.2e-3 m) and its antipode 3 (h_p = 3e-3 m) differ in height",
+        ),
+        (
+            "mismatched-kind.json",
+            "orientation 4 (Max) and its antipode 5 (Saddle) differ in kind",
+        ),
+        (
+            "duplicate-orientation.json",
+            "orientations 4 and 6 are the same direction",
+        ),
+    ] {
+        let path = dir.join("bad/orientations").join(file);
+        let set = load(&path);
+        let origin = path.display().to_string();
+        let msg = check_orientation_set(&set, &origin)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains(&origin) && msg.contains(problem),
+            "{file}: {msg}"
+        );
+        // fe-prepare with this set writes nothing (the check comes before
+        // the solver banner and the height fields).
+        let out = tempfile::tempdir().unwrap();
+        let e = prepare_with_set(
+            &example(),
+            &set,
+            &FreeFem::default(),
+            &opts(out.path(), AccuracyLevel::Draft),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains(problem) && e.contains("no job folder was written"),
+            "{e}"
+        );
+        assert_eq!(
+            std::fs::read_dir(out.path()).unwrap().count(),
+            0,
+            "{file}: wrote files"
+        );
+    }
+}

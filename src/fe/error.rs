@@ -73,6 +73,18 @@ pub enum FeError {
     /// The orientation set cannot be paired for Eq. 1 (no antipode found, ...).
     #[error("cannot pair orientations for Eq. 1: {0}")]
     Pairing(String),
+    /// The support-orientation set of a particle is inconsistent (checked
+    /// before any job folder is written).
+    #[error(
+        "the support-orientation set of {origin} is inconsistent: {reason}; no job folder was \
+         written (Eq. 1 needs every orientation paired with its antipode at the same height)"
+    )]
+    OrientationSet {
+        /// The particle file or set file the orientations come from.
+        origin: String,
+        /// What is wrong, naming the orientations.
+        reason: String,
+    },
     /// The finished library failed validation.
     #[error(transparent)]
     Curve(#[from] crate::curves::CurveError),

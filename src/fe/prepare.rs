@@ -131,6 +131,75 @@ pub fn antipodes(r: &[Vector3<f64>]) -> Result<Vec<usize>, FeError> {
         .collect()
 }
 
+/// Checks a support-orientation set before any job is planned: every r a
+/// finite unit vector with a finite h_p > 0, no orientation twice, every
+/// orientation's antipode in the set (r·r' within 1e-6 of −1), the pairing
+/// one to one, and both members of a pair at the same height and of the
+/// same kind (h_p(r) = h_p(−r) for every body). `origin` names where the set
+/// comes from (the particle file). Returns the antipode of every orientation.
+pub fn check_orientation_set(set: &OrientationSet, origin: &str) -> Result<Vec<usize>, FeError> {
+    let bad = |reason: String| FeError::OrientationSet {
+        origin: origin.to_owned(),
+        reason,
+    };
+    let o = &set.orientations;
+    if o.is_empty() {
+        return Err(bad("it has no orientations".into()));
+    }
+    for (i, s) in o.iter().enumerate() {
+        let n = s.r_body.norm();
+        if !(n.is_finite() && (n - 1.0).abs() < 1e-9) {
+            return Err(bad(format!(
+                "orientation {i}: r = {:?} is not a unit vector (|r| = {n})",
+                s.r_body.as_slice()
+            )));
+        }
+        if !(s.h_p_m.is_finite() && s.h_p_m > 0.0) {
+            return Err(bad(format!(
+                "orientation {i}: h_p = {} m is not finite and > 0",
+                s.h_p_m
+            )));
+        }
+    }
+    for i in 0..o.len() {
+        for j in i + 1..o.len() {
+            if o[i].r_body.dot(&o[j].r_body) > 1.0 - 1e-12 {
+                return Err(bad(format!(
+                    "orientations {i} and {j} are the same direction r = {:?}",
+                    o[i].r_body.as_slice()
+                )));
+            }
+        }
+    }
+    let r: Vec<Vector3<f64>> = o.iter().map(|s| s.r_body).collect();
+    let anti = antipodes(&r).map_err(|e| match e {
+        FeError::Pairing(m) => bad(m),
+        other => other,
+    })?;
+    for (i, &j) in anti.iter().enumerate() {
+        if anti[j] != i {
+            return Err(bad(format!(
+                "orientations {i} and {} both pair with orientation {j} (mismatched pairs)",
+                anti[j]
+            )));
+        }
+        let (hi, hj) = (o[i].h_p_m, o[j].h_p_m);
+        if (hi - hj).abs() > 1e-9 * hi.max(hj) {
+            return Err(bad(format!(
+                "orientation {i} (h_p = {hi:e} m) and its antipode {j} (h_p = {hj:e} m) differ in \
+                 height (mismatched pair)"
+            )));
+        }
+        if o[i].kind != o[j].kind {
+            return Err(bad(format!(
+                "orientation {i} ({:?}) and its antipode {j} ({:?}) differ in kind (mismatched pair)",
+                o[i].kind, o[j].kind
+            )));
+        }
+    }
+    Ok(anti)
+}
+
 /// Depth limit (m) for a height field: DEPTH_MARGIN × the depth at which
 /// the area of points lower than it reaches `area_m2`, capped at `cap_m`.
 /// Returns the limit and whether the cap (or the field's extent) bounded it.
@@ -357,7 +426,20 @@ pub fn prepare(
     backend: &dyn Backend,
     opts: &PrepareOptions,
 ) -> Result<PrepareSummary, FeError> {
+    let set = support_orientations(particle, opts.extra_pairs);
+    prepare_with_set(particle, &set, backend, opts)
+}
+
+/// [`prepare`] on a given support-orientation set (checked first by
+/// [`check_orientation_set`]: an inconsistent set writes nothing).
+pub fn prepare_with_set(
+    particle: &Particle,
+    set: &OrientationSet,
+    backend: &dyn Backend,
+    opts: &PrepareOptions,
+) -> Result<PrepareSummary, FeError> {
     let t0 = Instant::now();
+    let anti = check_orientation_set(set, &particle.name)?;
     if !backend.supports(opts.kinematics) {
         return Err(FeError::Backend(
             crate::fe::backend::BackendError::InvalidJob {
@@ -372,9 +454,7 @@ pub fn prepare(
     }
     let solver_version = backend.version()?;
     let templates = backend.templates_for(opts.kinematics);
-    let set: OrientationSet = support_orientations(particle, opts.extra_pairs);
     let r: Vec<Vector3<f64>> = set.orientations.iter().map(|o| o.r_body).collect();
-    let anti = antipodes(&r)?;
     let orientations: Vec<ManifestOrientation> = set
         .orientations
         .iter()
