@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context};
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use tribo::fe::levels::AccuracyLevel;
 use tribo::fe::prepare::{backend_by_name, prepare, PrepareOptions};
 use tribo::particle::Particle;
@@ -40,12 +40,77 @@ pub struct FePrepareArgs {
     #[arg(long, default_value_t = 0)]
     pub extra: usize,
     /// Project root: jobs go to OUT/solver_decks/<particle>/<accuracy>-<solver>/.
+    /// A folder that already holds other things must be a tribo project
+    /// (solver_decks/, results/ or scenes/ in it, or the particle file or a
+    /// scene file next to them); other non-empty folders need --force.
     #[arg(long, default_value = ".")]
     pub out: PathBuf,
+    /// Prepare into a non-empty --out that does not look like a tribo
+    /// project (nothing there is removed; only OUT/solver_decks/ is written).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Entries whose presence makes a folder a tribo project root.
+const PROJECT_MARKERS: [&str; 3] = ["solver_decks", "results", "scenes"];
+
+/// Refuses `--out` when it is a file, or a non-empty folder that is not a
+/// tribo project (see [`FePrepareArgs::out`]), unless `force`. Checked
+/// before the particle is analysed or anything is written.
+fn check_project_out(out: &Path, particle_file: Option<&Path>, force: bool) -> anyhow::Result<()> {
+    if !out.exists() {
+        return Ok(());
+    }
+    if !out.is_dir() {
+        bail!(
+            "--out {}: not a folder; give the project root (jobs go to OUT/solver_decks/)",
+            out.display()
+        );
+    }
+    let mut names: Vec<String> = std::fs::read_dir(out)
+        .with_context(|| format!("--out {}: cannot list it", out.display()))?
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .collect();
+    names.sort();
+    if names.is_empty() || force {
+        return Ok(());
+    }
+    let marker = names.iter().any(|n| PROJECT_MARKERS.contains(&n.as_str()));
+    let scene = names.iter().any(|n| n.ends_with(".toml"));
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    let holds_particle = particle_file
+        .and_then(|f| f.parent())
+        .map(|d| {
+            if d.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                d
+            }
+        })
+        .is_some_and(|d| same(d, out));
+    if marker || scene || holds_particle {
+        return Ok(());
+    }
+    let shown: Vec<&str> = names.iter().take(3).map(String::as_str).collect();
+    bail!(
+        "--out {} holds {} other entr{} ({}{}) and is not a tribo project (no solver_decks/, \
+         results/ or scenes/, no scene or particle file); fe-prepare writes \
+         OUT/solver_decks/<particle>/… and fe-run OUT/results/: pass an empty folder or the \
+         project root, or --force to prepare there anyway (nothing is removed)",
+        out.display(),
+        names.len(),
+        if names.len() == 1 { "y" } else { "ies" },
+        shown.join(", "),
+        if names.len() > 3 { ", …" } else { "" }
+    )
 }
 
 /// Runs `tribo fe-prepare`.
 pub fn run(args: FePrepareArgs) -> anyhow::Result<()> {
+    check_project_out(&args.out, args.file.as_deref(), args.force)?;
     let particle = match (&args.file, args.builtin.as_deref()) {
         (_, Some("example")) => Particle::builtin_example(),
         (_, Some(other)) => bail!("unknown built-in particle {other:?}; the only one is `example`"),
