@@ -77,6 +77,7 @@ fn simulate_help_states_every_default() {
             "--analytic-library",
             "--config",
             "--force",
+            "--strict",
         ]
         .contains(&flag.as_str())
         {
