@@ -218,6 +218,11 @@ fn strict_turns_flags_into_a_nonzero_exit_on_simulate_run_and_doe() {
         err.contains("narrow seed 1:") && err.contains("narrow seed 2:"),
         "{err}"
     );
+    let report = std::fs::read_to_string(d.join("doe/report.md")).unwrap();
+    assert!(
+        report.contains("## Runs with sanity flags") && report.contains("- narrow seed 2:"),
+        "{report}"
+    );
 
     // A scene sets the threshold; an out-of-range value names the key.
     std::fs::write(

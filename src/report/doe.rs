@@ -542,6 +542,23 @@ pub fn write_report(
         }
         md.push('\n');
     }
+    let flagged: Vec<&RunRecord> = runs.iter().filter(|r| !r.sanity_flags.is_empty()).collect();
+    if !flagged.is_empty() {
+        let _ = writeln!(
+            md,
+            "## Runs with sanity flags\n\nThe physical sanity checks of docs/model.md §2.4 (each run's `summary.json` → `sanity`); they are included in every statistic below:\n"
+        );
+        for r in &flagged {
+            for m in &r.sanity_flags {
+                let _ = writeln!(
+                    md,
+                    "- {} seed {}: {m} (outputs in `{}`)",
+                    r.scene, r.seed, r.run_dir
+                );
+            }
+        }
+        md.push('\n');
+    }
     if !failures.is_empty() {
         let _ = writeln!(md, "## Failed runs\n");
         for (s, seed, e) in failures {

@@ -168,7 +168,10 @@ pub fn resolve_library(
     match resolve::library(scene, particle, &opts.root, opts.fe_jobs) {
         Err(ResolveError::FeMissing { commands, .. }) if opts.run_fe_with.is_some() => {
             let exe = opts.run_fe_with.as_deref().unwrap_or(Path::new("tribo"));
-            for args in [&commands.prepare, &commands.run] {
+            // The run's root is the project root by the caller's choice.
+            let mut prepare = commands.prepare.clone();
+            prepare.push("--force".into());
+            for args in [&prepare, &commands.run] {
                 let line = format!("tribo {}", args.join(" "));
                 eprintln!("running {line}");
                 let status = std::process::Command::new(exe)
