@@ -109,6 +109,10 @@ pub struct RunRecord {
     pub interpolation: String,
     /// Folder of this run's own outputs, relative to the DOE folder.
     pub run_dir: String,
+    /// The run's physical sanity flags (summary.json → `sanity`), one
+    /// message each; empty when every check passed.
+    #[serde(default)]
+    pub sanity_flags: Vec<String>,
 }
 
 fn paper_interpolation() -> String {
@@ -535,6 +539,23 @@ pub fn write_report(
                 r.momentum_relative_error,
                 r.run_dir
             );
+        }
+        md.push('\n');
+    }
+    let flagged: Vec<&RunRecord> = runs.iter().filter(|r| !r.sanity_flags.is_empty()).collect();
+    if !flagged.is_empty() {
+        let _ = writeln!(
+            md,
+            "## Runs with sanity flags\n\nThe physical sanity checks of docs/model.md §2.4 (each run's `summary.json` → `sanity`); they are included in every statistic below:\n"
+        );
+        for r in &flagged {
+            for m in &r.sanity_flags {
+                let _ = writeln!(
+                    md,
+                    "- {} seed {}: {m} (outputs in `{}`)",
+                    r.scene, r.seed, r.run_dir
+                );
+            }
         }
         md.push('\n');
     }
@@ -1321,6 +1342,7 @@ mod tests {
             library: "x".into(),
             interpolation: "paper".into(),
             run_dir: String::new(),
+            sanity_flags: Vec::new(),
         }
     }
 

@@ -168,7 +168,10 @@ pub fn resolve_library(
     match resolve::library(scene, particle, &opts.root, opts.fe_jobs) {
         Err(ResolveError::FeMissing { commands, .. }) if opts.run_fe_with.is_some() => {
             let exe = opts.run_fe_with.as_deref().unwrap_or(Path::new("tribo"));
-            for args in [&commands.prepare, &commands.run] {
+            // The run's root is the project root by the caller's choice.
+            let mut prepare = commands.prepare.clone();
+            prepare.push("--force".into());
+            for args in [&prepare, &commands.run] {
                 let line = format!("tribo {}", args.join(" "));
                 eprintln!("running {line}");
                 let status = std::process::Command::new(exe)
@@ -381,6 +384,9 @@ pub fn run_scene(
             "momentum_check_window": dyn_summary.momentum_check_window,
             "steps_accepted": dyn_summary.counters.steps_accepted,
             "extrapolated_evaluations": dyn_summary.counters.extrapolated_evaluations,
+            "inlet_hold_load": scene.inlet_hold_load,
+            "held_force_share": dyn_summary.counters.held_force_share,
+            "sanity": dyn_summary.sanity,
         },
         "topography": run.depth.as_ref().map(|m| serde_json::json!({
             "max_depth_m": m.max_depth_m(),
@@ -448,6 +454,7 @@ impl SceneRun {
             library: self.library_label.clone(),
             interpolation: self.interpolation.as_str().to_owned(),
             run_dir: run_dir.to_owned(),
+            sanity_flags: crate::dynamics::output::sanity(&self.sim).messages(),
         };
         let samples = RunSamples {
             fn_n: RunSamples::thin(&ts.fn_n[i0..]),
