@@ -20,6 +20,7 @@ pub mod particle;
 pub mod ranges;
 pub mod report;
 pub mod scene;
+pub mod slurm;
 pub mod toolcheck;
 pub mod topography;
 pub mod util;

@@ -31,6 +31,9 @@ enum Command {
     Run(cli::run::RunArgs),
     /// Run a design of experiments over seeds and write its report.
     Doe(cli::doe::DoeArgs),
+    /// One task of a cluster job array: one run of a design (used by `doe --executor slurm`).
+    #[command(hide = true)]
+    DoeRunTask(cli::doe::DoeRunTaskArgs),
     /// What accuracy costs in time: every knob's error against wall time.
     Accuracy(cli::accuracy::AccuracyArgs),
 }
@@ -46,6 +49,7 @@ fn main() -> std::process::ExitCode {
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Run(a) => cli::run::run(a),
         Command::Doe(a) => cli::doe::run(a),
+        Command::DoeRunTask(a) => cli::doe::run_task(a),
         Command::Accuracy(a) => cli::accuracy::run(a),
     };
     match r {

@@ -275,6 +275,23 @@ pub fn claim_out_dir(dir: &Path, force: bool, flag: &str) -> Result<OutDir, OutD
     })
 }
 
+/// Takes up `dir` again as the output folder of a command that continues
+/// its own earlier, unfinished work there (nothing is removed): the entries
+/// recorded in [`OUT_MARKER`] stay tribo's, [`OutDir::finish`] adds the new ones.
+pub fn resume_out_dir(dir: &Path, flag: &str) -> Result<OutDir, OutDirError> {
+    let names = entry_names(dir).map_err(|source| OutDirError::Io {
+        flag: flag.into(),
+        dir: dir.into(),
+        action: "list it",
+        source,
+    })?;
+    let recorded = recorded_names(dir);
+    Ok(OutDir {
+        dir: dir.to_path_buf(),
+        before: names.difference(&recorded).cloned().collect(),
+    })
+}
+
 impl OutDir {
     /// The folder.
     pub fn path(&self) -> &Path {

@@ -425,8 +425,6 @@ fn run_slurm(
         max_parallel: args.max_parallel,
         max_submits: args.max_submits,
         setup: args.slurm_setup.clone(),
-        tribo_exe: std::env::current_exe().context("cannot find the tribo executable")?,
-        time_limit_s: time_limit.map(|d| d.as_secs_f64()),
         poll: Duration::from_secs(2),
         show_progress: !args.no_progress,
     };
@@ -435,6 +433,8 @@ fn run_slurm(
         mpath,
         results_dir,
         &opts,
+        &std::env::current_exe().context("cannot find the tribo executable")?,
+        time_limit.map(|d| d.as_secs_f64()),
         &tribo::fe::run::interrupted,
     )?;
     let Some(s) = summary else {

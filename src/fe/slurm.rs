@@ -1,119 +1,21 @@
 //! Running the FE jobs of a manifest on a SLURM cluster (`tribo fe-run
-//! --executor slurm`): the pending jobs go out as one job array rendered
-//! from `templates/slurm/array.sbatch`; array task i runs
-//! `tribo fe-run-task` for job i, which runs that one job exactly like the
-//! local executor (fresh attempt folder, verified result, cache) on the
-//! storage shared with the submitting host.
-//!
-//! # Batch folder
-//! `<manifest folder>/slurm/` holds `tasks.txt` (task index → job id),
-//! `array-<n>.sbatch` (each submitted script), `logs/task-<array>_<i>.out`
-//! and `state.json` ([`BatchState`]: the array ids and how often each task
-//! was submitted). A later call reads the state, finds its tasks in
-//! `squeue` and submits nothing that is still pending or running.
-//!
-//! # Following
-//! `squeue` is asked first, the cache second: a task not in the queue
-//! without a cache entry has ended without a verified result (failed,
-//! timed out, cancelled with scancel, node lost) and is submitted again,
-//! up to [`SlurmOptions::max_submits`] times in all. `sacct` is not needed
-//! (it only works with slurmdbd).
+//! --executor slurm`): the pending jobs go out as one job array
+//! ([`crate::slurm`]); array task i runs `tribo fe-run-task` for job i,
+//! which runs that one job exactly like the local executor (fresh attempt
+//! folder, verified result, cache) on the storage shared with the
+//! submitting host. A task is done when its job's hash has a complete,
+//! verified cache entry. The batch folder is `<manifest folder>/slurm/`.
 
 use crate::fe::manifest::Manifest;
-use crate::fe::run::{load_cached, progress_from_csv, tail_lines, ATTEMPT_DIR, LOG_FILE};
-use indicatif::{ProgressBar, ProgressStyle};
-use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use crate::fe::run::{load_cached, progress_from_csv, ATTEMPT_DIR, LOG_FILE};
+pub use crate::slurm::{
+    array_spec, check_slurm, queue, BatchState, SlurmError, SlurmOptions, SlurmSummary, Submission,
+    ARRAY_TEMPLATE, STATE_FILE, TASKS_FILE,
+};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::time::{Duration, Instant};
 
-/// The sbatch template (tera), `templates/slurm/array.sbatch`.
-pub const ARRAY_TEMPLATE: &str = include_str!("../../templates/slurm/array.sbatch");
 /// Batch folder name inside the manifest folder.
 pub const BATCH_DIR: &str = "slurm";
-/// Task list file in the batch folder (one job id per line, line i = task i).
-pub const TASKS_FILE: &str = "tasks.txt";
-/// State file in the batch folder.
-pub const STATE_FILE: &str = "state.json";
-
-/// Errors of the SLURM executor; each says what to install, start or fix.
-#[derive(Debug, thiserror::Error)]
-pub enum SlurmError {
-    /// A SLURM client program is not on PATH.
-    #[error("SLURM is not installed here: `{program}` is not on PATH; install the SLURM client (Debian: apt-get install slurm-client; on a cluster: `module load slurm` or log in to a submit host), or run with --executor local")]
-    NotInstalled {
-        /// The missing program.
-        program: String,
-    },
-    /// The controller does not answer.
-    #[error("SLURM is not running or not reachable: `squeue` failed: {message}; start slurmctld and slurmd (a local test cluster: scripts/slurm-local start) and check SLURM_CONF ({conf})")]
-    NotRunning {
-        /// squeue's output.
-        message: String,
-        /// The SLURM_CONF in effect.
-        conf: String,
-    },
-    /// sbatch refused the array.
-    #[error("sbatch refused the job array {script}: {message}")]
-    Submit {
-        /// The rendered script.
-        script: PathBuf,
-        /// sbatch's output.
-        message: String,
-    },
-    /// A batch folder file could not be read or written.
-    #[error("{action} {path}: {source}")]
-    Io {
-        /// What was attempted.
-        action: &'static str,
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// The template failed to render.
-    #[error("templates/slurm/array.sbatch: {0}")]
-    Template(String),
-    /// A bad option value.
-    #[error("{0}")]
-    Option(String),
-}
-
-fn io(action: &'static str, path: &Path, source: std::io::Error) -> SlurmError {
-    SlurmError::Io {
-        action,
-        path: path.to_owned(),
-        source,
-    }
-}
-
-/// Settings of a SLURM batch.
-#[derive(Debug, Clone)]
-pub struct SlurmOptions {
-    /// `--partition`.
-    pub partition: Option<String>,
-    /// `--account`.
-    pub account: Option<String>,
-    /// `--time` of one task (SLURM syntax, e.g. `00:30:00`).
-    pub time: Option<String>,
-    /// Memory of one task, MB.
-    pub mem_mb: u64,
-    /// Tasks running at the same time (the array's `%N`).
-    pub max_parallel: usize,
-    /// Submissions of one task in all (first one included).
-    pub max_submits: usize,
-    /// Shell lines run before tribo in every task (`module load ...`).
-    pub setup: Option<String>,
-    /// The tribo executable the tasks run (on the shared storage).
-    pub tribo_exe: PathBuf,
-    /// Per-job wall-time limit inside the task, s.
-    pub time_limit_s: Option<f64>,
-    /// How often squeue is asked.
-    pub poll: Duration,
-    /// Progress bars on stderr.
-    pub show_progress: bool,
-}
 
 /// Default memory of one task by accuracy level, MB (the solver's peak
 /// with a wide margin; override with `--mem-per-job`).
@@ -134,541 +36,118 @@ pub fn default_time(accuracy: &str) -> &'static str {
     }
 }
 
-/// One `sbatch` of (part of) the array.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct Submission {
-    /// SLURM's array job id.
-    pub array_id: String,
-    /// Task indices in this submission.
-    pub tasks: Vec<usize>,
-}
-
-/// What the batch folder remembers between calls.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct BatchState {
-    /// [`Manifest::content_hash`] of the manifest the tasks belong to.
-    pub manifest_hash: String,
-    /// Job id of every task index.
-    pub tasks: Vec<String>,
-    /// Every sbatch call, in order.
-    pub submissions: Vec<Submission>,
-}
-
-impl BatchState {
-    /// Submissions of task `i` so far.
-    pub fn submits_of(&self, i: usize) -> usize {
-        self.submissions
-            .iter()
-            .filter(|s| s.tasks.contains(&i))
-            .count()
-    }
-
-    /// Array ids of every submission.
-    fn array_ids(&self) -> Vec<&str> {
-        self.submissions
-            .iter()
-            .map(|s| s.array_id.as_str())
-            .collect()
-    }
-}
-
-/// What [`run_on_slurm`] ended with.
-#[derive(Debug, Clone, Default)]
-pub struct SlurmSummary {
-    /// Jobs cached before the batch.
-    pub cached: usize,
-    /// Tasks that ended with a verified result.
-    pub done: Vec<String>,
-    /// Tasks that kept failing: job id, submissions, log tail.
-    pub failed: Vec<(String, usize, String)>,
-    /// Every array job id of this batch (old and new).
-    pub array_ids: Vec<String>,
-    /// Tasks submitted again after ending without a result.
-    pub resubmitted: usize,
-    /// Tasks found in flight at the start (submitted by an earlier call).
-    pub found_in_flight: usize,
-}
-
-/// Checks that the SLURM client is installed and the controller answers.
-pub fn check_slurm() -> Result<(), SlurmError> {
-    for p in ["sbatch", "squeue", "scancel"] {
-        if crate::fe::run::find_program(p).is_none() {
-            return Err(SlurmError::NotInstalled { program: p.into() });
-        }
-    }
-    queue().map(|_| ())
-}
-
-fn conf_in_effect() -> String {
-    std::env::var("SLURM_CONF").unwrap_or_else(|_| "unset: /etc/slurm/slurm.conf".into())
-}
-
-/// Runs `cmd` with a time limit; (success, stdout, stderr).
-fn run_with_limit(mut cmd: Command, limit: Duration) -> std::io::Result<(bool, String, String)> {
-    use std::io::Read;
-    let mut child = cmd
-        .stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()?;
-    let t0 = Instant::now();
-    loop {
-        if let Some(st) = child.try_wait()? {
-            let (mut o, mut e) = (String::new(), String::new());
-            if let Some(mut s) = child.stdout.take() {
-                let _ = s.read_to_string(&mut o);
-            }
-            if let Some(mut s) = child.stderr.take() {
-                let _ = s.read_to_string(&mut e);
-            }
-            return Ok((st.success(), o, e));
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            return Ok((
-                false,
-                String::new(),
-                format!("no answer within {} s", limit.as_secs()),
-            ));
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-/// Every task in the queue: `<array id>_<index>` → state code (PD, R, CG, …).
-pub fn queue() -> Result<BTreeMap<String, String>, SlurmError> {
-    let mut cmd = Command::new("squeue");
-    cmd.args(["-h", "-r", "-o", "%i|%t"]);
-    let (ok, out, err) =
-        run_with_limit(cmd, Duration::from_secs(30)).map_err(|e| SlurmError::NotRunning {
-            message: e.to_string(),
-            conf: conf_in_effect(),
-        })?;
-    if !ok {
-        return Err(SlurmError::NotRunning {
-            message: format!("{}{}", err.trim(), out.trim()),
-            conf: conf_in_effect(),
-        });
-    }
-    Ok(out
-        .lines()
-        .filter_map(|l| {
-            let (id, st) = l.trim().split_once('|')?;
-            Some((id.to_owned(), st.to_owned()))
-        })
-        .collect())
-}
-
-/// Whether task `i` of array `array_id` is in `queue` (also as part of a
-/// not yet expanded pending range like `12_[3-7%2]`).
-fn in_queue(queue: &BTreeMap<String, String>, array_id: &str, i: usize) -> bool {
-    if queue.contains_key(&format!("{array_id}_{i}")) {
-        return true;
-    }
-    let prefix = format!("{array_id}_[");
-    queue.keys().any(|k| {
-        k.strip_prefix(&prefix)
-            .map(|r| range_contains(r.trim_end_matches(']'), i))
-            .unwrap_or(false)
-    })
-}
-
-/// `3-7%2`, `1,4,9`, `2-5,8` contain `i`?
-fn range_contains(spec: &str, i: usize) -> bool {
-    let spec = spec.split('%').next().unwrap_or("");
-    spec.split(',').any(|part| match part.split_once('-') {
-        Some((a, b)) => match (a.parse::<usize>(), b.parse::<usize>()) {
-            (Ok(a), Ok(b)) => (a..=b).contains(&i),
-            _ => false,
-        },
-        None => part.parse::<usize>() == Ok(i),
-    })
-}
-
-/// `'text'` for the shell.
-fn shell_quote(s: &str) -> String {
-    format!("'{}'", s.replace('\'', r"'\''"))
-}
-
-/// Compact array spec of sorted indices: `0-3,7,9-10`.
-pub fn array_spec(idx: &[usize]) -> String {
-    let mut parts = Vec::new();
-    let mut k = 0;
-    while k < idx.len() {
-        let a = idx[k];
-        let mut b = a;
-        while k + 1 < idx.len() && idx[k + 1] == b + 1 {
-            k += 1;
-            b = idx[k];
-        }
-        parts.push(if a == b {
-            a.to_string()
-        } else {
-            format!("{a}-{b}")
-        });
-        k += 1;
-    }
-    parts.join(",")
-}
-
-/// The inputs of one array script.
-struct ArrayScript<'a> {
+/// The FE side of a batch: a task (job id) is done when its hash is cached.
+struct FeWork<'a> {
     manifest: &'a Manifest,
-    manifest_path: &'a Path,
+    base: PathBuf,
     results_dir: &'a Path,
-    batch: &'a Path,
-    opts: &'a SlurmOptions,
 }
 
-impl ArrayScript<'_> {
-    fn render(&self, tasks: &[usize]) -> Result<String, SlurmError> {
-        let abs =
-            |p: &Path| -> PathBuf { std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf()) };
-        let array = format!("{}%{}", array_spec(tasks), self.opts.max_parallel.max(1));
-        let ctx = serde_json::json!({
-            "job_name": format!("tribo-{}-{}", self.manifest.particle_name, self.manifest.accuracy),
-            "array": array,
-            "mem_mb": self.opts.mem_mb,
-            "log_dir": abs(&self.batch.join("logs")).display().to_string(),
-            "partition": self.opts.partition,
-            "account": self.opts.account,
-            "time": self.opts.time,
-            "setup": self.opts.setup,
-            "workdir": shell_quote(&abs(self.batch).display().to_string()),
-            "tribo": shell_quote(&abs(&self.opts.tribo_exe).display().to_string()),
-            "manifest": shell_quote(&abs(self.manifest_path).display().to_string()),
-            "results": shell_quote(&abs(self.results_dir).display().to_string()),
-            "tasks_file": shell_quote(&abs(&self.batch.join(TASKS_FILE)).display().to_string()),
-            "time_limit_s": self.opts.time_limit_s,
-        });
-        crate::fe::backend::render_template("slurm/array.sbatch", ARRAY_TEMPLATE, &ctx)
-            .map_err(|e| SlurmError::Template(e.to_string()))
+impl FeWork<'_> {
+    fn job(&self, id: &str) -> Option<&crate::fe::manifest::ManifestJob> {
+        self.manifest.jobs.iter().find(|j| j.id == id)
     }
 }
 
-fn save_state(path: &Path, st: &BatchState) -> Result<(), SlurmError> {
-    crate::util::atomic_write_json(path, st).map_err(|e| io("cannot write", path, e))
-}
-
-fn submit(
-    script: &ArrayScript<'_>,
-    state: &mut BatchState,
-    state_path: &Path,
-    tasks: &[usize],
-) -> Result<String, SlurmError> {
-    let text = script.render(tasks)?;
-    let n = state.submissions.len();
-    let sp = script.batch.join(format!("array-{n}.sbatch"));
-    crate::util::atomic_write(&sp, text.as_bytes()).map_err(|e| io("cannot write", &sp, e))?;
-    let mut cmd = Command::new("sbatch");
-    cmd.arg("--parsable").arg(&sp).current_dir(script.batch);
-    let (ok, out, err) = run_with_limit(cmd, Duration::from_secs(60))
-        .map_err(|e| io("cannot run sbatch for", &sp, e))?;
-    if !ok {
-        return Err(SlurmError::Submit {
-            script: sp,
-            message: format!("{}{}", err.trim(), out.trim()),
-        });
+impl crate::slurm::ArrayWork for FeWork<'_> {
+    fn is_done(&self, id: &str) -> bool {
+        self.job(id)
+            .is_some_and(|j| load_cached(self.results_dir, &j.hash).is_some())
     }
-    let id = out.trim().split(';').next().unwrap_or("").to_owned();
-    if id.is_empty() || !id.chars().all(|c| c.is_ascii_digit()) {
-        return Err(SlurmError::Submit {
-            script: sp,
-            message: format!("unexpected answer {:?}", out.trim()),
-        });
-    }
-    state.submissions.push(Submission {
-        array_id: id.clone(),
-        tasks: tasks.to_vec(),
-    });
-    save_state(state_path, state)?;
-    Ok(id)
-}
 
-/// The SLURM log of task `i` in its latest submission.
-fn task_log(batch: &Path, state: &BatchState, i: usize) -> PathBuf {
-    let id = state
-        .submissions
-        .iter()
-        .rev()
-        .find(|s| s.tasks.contains(&i))
-        .map(|s| s.array_id.clone())
-        .unwrap_or_default();
-    batch.join("logs").join(format!("task-{id}_{i}.out"))
+    fn progress(&self, id: &str) -> Option<(f64, String)> {
+        let j = self.job(id)?;
+        let csv = self.base.join(&j.dir).join(ATTEMPT_DIR).join("steps.csv");
+        let Some((k, d, f)) = std::fs::read_to_string(&csv)
+            .ok()
+            .and_then(|t| progress_from_csv(&t))
+        else {
+            return Some((0.0, "meshing".into()));
+        };
+        let frac = (d / j.control.depth_max_m).max(f / j.control.force_target_n);
+        Some((
+            frac,
+            format!("step {k}  d = {:.4} mm  F = {f:.1} N", d * 1e3),
+        ))
+    }
+
+    fn logs(&self, id: &str) -> Vec<(String, PathBuf)> {
+        self.job(id)
+            .map(|j| {
+                vec![(
+                    "job log".to_owned(),
+                    self.base.join(&j.dir).join(ATTEMPT_DIR).join(LOG_FILE),
+                )]
+            })
+            .unwrap_or_default()
+    }
 }
 
 /// Runs every job of `manifest` without a complete cached result as a
-/// SLURM job array and follows it until every task has a verified result
-/// or has failed `opts.max_submits` times (see the module docs). `stop()`
-/// is polled: when it returns true, following ends (the tasks keep
-/// running on the cluster; the next call picks them up) and `Ok(None)` is
-/// returned.
+/// SLURM job array of `tribo_exe fe-run-task` (jobs with equal hash run
+/// once; `time_limit_s` is the per-job limit inside a task) and follows it
+/// ([`crate::slurm::run_array`]). `Ok(None)` when `stop()` ended following.
 pub fn run_on_slurm(
     manifest: &Manifest,
     manifest_path: &Path,
     results_dir: &Path,
     opts: &SlurmOptions,
+    tribo_exe: &Path,
+    time_limit_s: Option<f64>,
     stop: &dyn Fn() -> bool,
 ) -> Result<Option<SlurmSummary>, SlurmError> {
     check_slurm()?;
-    if opts.max_submits == 0 {
-        return Err(SlurmError::Option(
-            "the submission limit must be ≥ 1".into(),
-        ));
-    }
     let base = Manifest::base_dir(manifest_path);
     let batch = base.join(BATCH_DIR);
-    std::fs::create_dir_all(batch.join("logs")).map_err(|e| io("cannot create", &batch, e))?;
-    let state_path = batch.join(STATE_FILE);
-    let mhash = manifest.content_hash();
-    let old: Option<BatchState> = std::fs::read_to_string(&state_path)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .filter(|s: &BatchState| s.manifest_hash == mhash);
-
-    // One task per distinct pending hash.
-    let mut summary = SlurmSummary::default();
+    let abs = |p: &Path| -> String {
+        std::path::absolute(p)
+            .unwrap_or_else(|_| p.to_path_buf())
+            .display()
+            .to_string()
+    };
+    let mut cached = 0;
     let mut seen = std::collections::BTreeSet::new();
     let mut pending = Vec::new();
     for j in &manifest.jobs {
         if load_cached(results_dir, &j.hash).is_some() {
-            summary.cached += 1;
+            cached += 1;
         } else if seen.insert(j.hash.as_str()) {
             pending.push(j.id.clone());
         }
     }
-    if pending.is_empty() {
-        return Ok(Some(summary));
+    let mut command = vec![
+        abs(tribo_exe),
+        "fe-run-task".into(),
+        "--manifest".into(),
+        abs(manifest_path),
+        "--results".into(),
+        abs(results_dir),
+        "--tasks".into(),
+        abs(&batch.join(TASKS_FILE)),
+    ];
+    if let Some(t) = time_limit_s {
+        command.extend(["--time-limit".into(), t.to_string()]);
     }
-    let script = ArrayScript {
+    let spec = crate::slurm::ArraySpec {
+        batch_dir: batch,
+        key: manifest.content_hash(),
+        job_name: format!("tribo-{}-{}", manifest.particle_name, manifest.accuracy),
+        description: "one FE job (mesh + solve) into the verified result cache".into(),
+        command,
+    };
+    let work = FeWork {
         manifest,
-        manifest_path,
+        base: base.to_path_buf(),
         results_dir,
-        batch: &batch,
-        opts,
     };
-    let mut state = match old {
-        // The earlier batch's task list still covers everything pending.
-        Some(s) if pending.iter().all(|id| s.tasks.contains(id)) => s,
-        _ => {
-            let s = BatchState {
-                manifest_hash: mhash,
-                tasks: pending.clone(),
-                submissions: Vec::new(),
-            };
-            let tp = batch.join(TASKS_FILE);
-            let text: String = s.tasks.iter().map(|t| format!("{t}\n")).collect();
-            crate::util::atomic_write(&tp, text.as_bytes())
-                .map_err(|e| io("cannot write", &tp, e))?;
-            save_state(&state_path, &s)?;
-            s
-        }
-    };
-    let tasks = state.tasks.clone();
-    let job_of = |i: usize| manifest.jobs.iter().find(|j| j.id == tasks[i]);
-    let hash_of = |i: usize| job_of(i).map(|j| j.hash.clone()).unwrap_or_default();
-
-    let mp = crate::fe::run::progress_bars(opts.show_progress);
-    let say = |msg: String| crate::fe::run::say_above(&mp, msg);
-    let n = state.tasks.len();
-    let total = mp.add(ProgressBar::new(n as u64));
-    total.set_style(
-        ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} tasks  {msg}  {elapsed}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    total.set_prefix("slurm");
-    let job_style = ProgressStyle::with_template("{prefix:>10} [{bar:30}] {percent:>3}%  {msg}")
-        .expect("valid template")
-        .progress_chars("=> ");
-    let mut bars: BTreeMap<usize, ProgressBar> = BTreeMap::new();
-    let mut finished: BTreeMap<usize, bool> = BTreeMap::new();
-
-    // Which tasks were never submitted, or are neither queued nor cached?
-    let q = queue()?;
-    let queued = |q: &BTreeMap<String, String>, st: &BatchState, i: usize| {
-        st.array_ids().iter().any(|a| in_queue(q, a, i))
-    };
-    let mut first: Vec<usize> = Vec::new();
-    for i in 0..n {
-        if load_cached(results_dir, &hash_of(i)).is_some() {
-            continue;
-        }
-        if queued(&q, &state, i) {
-            summary.found_in_flight += 1;
-        } else if state.submits_of(i) == 0 {
-            first.push(i);
-        }
-    }
-    if summary.found_in_flight > 0 {
-        say(format!(
-            "found {} tasks of this batch still in the SLURM queue (arrays {}); following them",
-            summary.found_in_flight,
-            state.array_ids().join(", ")
-        ));
-    }
-    if !first.is_empty() {
-        let id = submit(&script, &mut state, &state_path, &first)?;
-        say(format!(
-            "submitted {} tasks as SLURM array {id} (at most {} at a time; logs {})",
-            first.len(),
-            opts.max_parallel,
-            batch.join("logs").display()
-        ));
-    }
-    loop {
-        if stop() {
-            total.abandon();
-            return Ok(None);
-        }
-        let q = queue()?;
-        let mut again = Vec::new();
-        let mut running = 0;
-        for (i, id) in tasks.iter().enumerate() {
-            if finished.contains_key(&i) {
-                continue;
-            }
-            if queued(&q, &state, i) {
-                let st = state
-                    .array_ids()
-                    .iter()
-                    .find_map(|a| q.get(&format!("{a}_{i}")).cloned())
-                    .unwrap_or_else(|| "PD".into());
-                if st == "R" || st == "CG" {
-                    running += 1;
-                    let bar = bars.entry(i).or_insert_with(|| {
-                        let b = mp.insert_before(&total, ProgressBar::new(1000));
-                        b.set_style(job_style.clone());
-                        b.set_prefix(id.clone());
-                        b
-                    });
-                    if let Some(j) = job_of(i) {
-                        let csv = base.join(&j.dir).join(ATTEMPT_DIR).join("steps.csv");
-                        if let Some((k, d, f)) = std::fs::read_to_string(&csv)
-                            .ok()
-                            .and_then(|t| progress_from_csv(&t))
-                        {
-                            let frac = (d / j.control.depth_max_m)
-                                .max(f / j.control.force_target_n)
-                                .clamp(0.0, 1.0);
-                            bar.set_position((frac * 1000.0) as u64);
-                            bar.set_message(format!(
-                                "step {k}  d = {:.4} mm  F = {f:.1} N",
-                                d * 1e3
-                            ));
-                        } else {
-                            bar.set_message("meshing");
-                        }
-                    }
-                }
-                continue;
-            }
-            // Left the queue: a verified result, or none.
-            if let Some(b) = bars.remove(&i) {
-                b.finish_and_clear();
-                mp.remove(&b);
-            }
-            if load_cached(results_dir, &hash_of(i)).is_some() {
-                finished.insert(i, true);
-                summary.done.push(id.clone());
-                total.inc(1);
-                say(format!("{id:>10} done (task {i})"));
-                continue;
-            }
-            let k = state.submits_of(i);
-            let log = task_log(&batch, &state, i);
-            if k < opts.max_submits {
-                say(format!(
-                    "{id:>10} task {i} ended without a verified result (submission {k} of {}); submitting it again (log {})",
-                    opts.max_submits,
-                    log.display()
-                ));
-                again.push(i);
-            } else {
-                finished.insert(i, false);
-                total.inc(1);
-                let job_log = job_of(i)
-                    .map(|j| base.join(&j.dir).join(ATTEMPT_DIR).join(LOG_FILE))
-                    .unwrap_or_default();
-                let tail = format!(
-                    "  slurm log {}:\n{}\n  job log {}:\n{}",
-                    log.display(),
-                    indent(&tail_lines(&log, 12)),
-                    job_log.display(),
-                    indent(&tail_lines(&job_log, 12))
-                );
-                say(format!("{id:>10} FAILED {k} times; giving up\n{tail}"));
-                summary.failed.push((id.clone(), k, tail));
-            }
-        }
-        if !again.is_empty() {
-            summary.resubmitted += again.len();
-            let id = submit(&script, &mut state, &state_path, &again)?;
-            say(format!(
-                "resubmitted {} tasks as SLURM array {id}",
-                again.len()
-            ));
-        }
-        let ok = finished.values().filter(|v| **v).count();
-        total.set_message(format!(
-            "{ok} done, {} failed, {running} running",
-            finished.len() - ok
-        ));
-        if finished.len() == n {
-            break;
-        }
-        std::thread::sleep(opts.poll);
-    }
-    total.finish();
-    summary.array_ids = state.array_ids().iter().map(|s| s.to_string()).collect();
-    Ok(Some(summary))
-}
-
-fn indent(text: &str) -> String {
-    text.lines()
-        .map(|l| format!("    | {l}"))
-        .collect::<Vec<_>>()
-        .join("\n")
+    let summary = crate::slurm::run_array(&spec, &pending, &work, opts, stop)?;
+    Ok(summary.map(|mut s| {
+        s.cached = cached;
+        s
+    }))
 }
 
 /// The job id of task `task` in the task list `tasks_file`.
 pub fn task_job_id(tasks_file: &Path, task: usize) -> Result<String, SlurmError> {
-    let text = std::fs::read_to_string(tasks_file).map_err(|e| io("cannot read", tasks_file, e))?;
-    text.lines()
-        .nth(task)
-        .map(|l| l.trim().to_owned())
-        .filter(|l| !l.is_empty())
-        .ok_or_else(|| {
-            SlurmError::Option(format!(
-                "task {task} is not in {} ({} tasks)",
-                tasks_file.display(),
-                text.lines().count()
-            ))
-        })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn array_specs_and_pending_ranges() {
-        assert_eq!(array_spec(&[0, 1, 2, 3, 7, 9, 10]), "0-3,7,9-10");
-        assert_eq!(array_spec(&[5]), "5");
-        assert!(range_contains("3-7%2", 5));
-        assert!(!range_contains("3-7%2", 8));
-        assert!(range_contains("1,4,9", 9));
-        let mut q = BTreeMap::new();
-        q.insert("12_[3-7%2]".to_string(), "PD".to_string());
-        q.insert("12_1".to_string(), "R".to_string());
-        assert!(in_queue(&q, "12", 1) && in_queue(&q, "12", 4));
-        assert!(!in_queue(&q, "12", 2) && !in_queue(&q, "13", 1));
-    }
-
-    #[test]
-    fn shell_quoting_survives_quotes_and_spaces() {
-        assert_eq!(shell_quote("a b"), "'a b'");
-        assert_eq!(shell_quote("it's"), r"'it'\''s'");
-    }
+    crate::slurm::task_label(tasks_file, task)
 }

@@ -117,7 +117,7 @@ fn paper_interpolation() -> String {
 
 /// Time samples of one run for the distribution plots (uniform output
 /// times in the statistics window, thinned to at most [`MAX_SAMPLES`]).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct RunSamples {
     /// F_N, N.
     pub fn_n: Vec<f64>,

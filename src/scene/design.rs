@@ -34,6 +34,17 @@ pub enum DesignError {
     /// Writing the report failed.
     #[error(transparent)]
     Report(#[from] DoeError),
+    /// The SLURM executor failed.
+    #[error(transparent)]
+    Slurm(#[from] crate::slurm::SlurmError),
+    /// A run record of a SLURM batch cannot be used.
+    #[error("{}: {reason}", .path.display())]
+    Record {
+        /// The record file (or the batch file that names it).
+        path: PathBuf,
+        /// What is wrong and what to do.
+        reason: String,
+    },
 }
 
 /// The scenes of the paper's design: tests 1…13 of docs/model.md §2.5.
@@ -116,6 +127,31 @@ pub struct DoeOutcome {
     pub files: ReportFiles,
 }
 
+/// The runs of a design: every scene × `repeats` seeds (the scene's seed,
+/// seed + 1, …), in design order (scene, then seed).
+pub fn design_runs(scenes: &[Scene], repeats: usize) -> Vec<Scene> {
+    scenes
+        .iter()
+        .flat_map(|s| {
+            (0..repeats.max(1) as u64).map(move |k| {
+                let mut s = s.clone();
+                s.seed = s.seed.wrapping_add(k);
+                s
+            })
+        })
+        .collect()
+}
+
+/// The label of a run, `<scene>/seed-<seed>` (unique within a design).
+pub fn run_label(run: &Scene) -> String {
+    format!("{}/seed-{}", run.name, run.seed)
+}
+
+/// A run's own folder relative to the DOE folder: `runs/<scene>/seed-<seed>`.
+pub fn run_dir(run: &Scene) -> String {
+    format!("runs/{}", run_label(run))
+}
+
 /// Runs every scene × seed, N at a time, each into
 /// `out/runs/<scene>/seed-<seed>/`, then writes the report into `out`.
 /// A failing run is listed in the report, not fatal; no successful run at
@@ -126,16 +162,7 @@ pub fn run_design(
     opts: &DoeOptions,
     on_done: &OnDone<'_>,
 ) -> Result<DoeOutcome, DesignError> {
-    let jobs: Vec<Scene> = scenes
-        .iter()
-        .flat_map(|s| {
-            (0..opts.repeats.max(1) as u64).map(move |k| {
-                let mut s = s.clone();
-                s.seed = s.seed.wrapping_add(k);
-                s
-            })
-        })
-        .collect();
+    let jobs = design_runs(scenes, opts.repeats);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs.max(1))
         .build()
@@ -147,7 +174,7 @@ pub fn run_design(
         jobs.par_iter()
             .with_max_len(1)
             .map(|s| {
-                let rel = format!("runs/{}/seed-{}", s.name, s.seed);
+                let rel = run_dir(s);
                 let r = run_scene(s, &out.join(&rel), &opts.run)
                     .map(|run| run.doe_record(&rel))
                     .map_err(|e| (s.name.clone(), s.seed, e.to_string()));

@@ -17,6 +17,7 @@
 
 pub mod analytic;
 pub mod design;
+pub mod design_slurm;
 mod effects;
 mod library;
 mod parse;

@@ -1,7 +1,6 @@
 #!/bin/bash
-# SLURM job array rendered by `tribo fe-run --executor slurm`: task i runs
-# job i of {{ tasks_file }} (one FE job: mesh + solve) in its own attempt
-# folder on the shared storage, then stores its verified result in the cache.
+# SLURM job array rendered by tribo: array task i runs {{ description }},
+# as `<command> --task i`, on the storage shared with the submitting host.
 #SBATCH --job-name={{ job_name }}
 #SBATCH --array={{ array }}
 #SBATCH --ntasks=1
@@ -15,4 +14,4 @@
 set -u
 {% if setup %}{{ setup }}
 {% endif %}cd {{ workdir }}
-exec {{ tribo }} fe-run-task --manifest {{ manifest }} --results {{ results }} --tasks {{ tasks_file }} --task "$SLURM_ARRAY_TASK_ID"{% if time_limit_s %} --time-limit {{ time_limit_s }}{% endif %}
+exec {{ command }} --task "$SLURM_ARRAY_TASK_ID"
