@@ -8,6 +8,9 @@
 //! `scripts/slurm-local start && SLURM_CONF=/tmp/tribo-slurm/slurm.conf
 //!  cargo test --release --test doe_slurm -- --ignored --test-threads 1`
 
+mod slurm_common;
+
+use slurm_common::{output, require_cluster, squeue};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -42,18 +45,6 @@ fn doe(design: &str, out: &Path, travel: &str, extra: &[&str]) -> Command {
     c
 }
 
-fn output(mut c: Command) -> (Option<i32>, String) {
-    let o = c.output().unwrap();
-    (
-        o.status.code(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        ),
-    )
-}
-
 const SLURM: [&str; 3] = ["--executor", "slurm", "--no-progress"];
 
 #[test]
@@ -76,18 +67,6 @@ fn doe_on_slurm_without_slurm_is_one_clear_error() {
     assert!(
         !out.join("slurm").exists(),
         "nothing submitted, nothing written"
-    );
-}
-
-fn require_cluster() {
-    let ok = Command::new("sinfo")
-        .args(["-h", "-o", "%T"])
-        .output()
-        .map(|o| o.status.success() && !o.stdout.is_empty())
-        .unwrap_or(false);
-    assert!(
-        ok,
-        "no SLURM cluster answers: run `scripts/slurm-local start` and export SLURM_CONF=/tmp/tribo-slurm/slurm.conf"
     );
 }
 
@@ -150,17 +129,6 @@ fn slurm_quick_doe_report_equals_the_local_one() {
     );
     assert_eq!(state(&sl), before, "nothing submitted again");
     assert_eq!(report(&local), report(&sl));
-}
-
-fn squeue() -> Vec<(String, String)> {
-    let o = Command::new("squeue")
-        .args(["-h", "-r", "-o", "%i|%t"])
-        .output()
-        .unwrap();
-    String::from_utf8_lossy(&o.stdout)
-        .lines()
-        .filter_map(|l| l.split_once('|').map(|(a, b)| (a.to_owned(), b.to_owned())))
-        .collect()
 }
 
 /// tribo killed (kill -9) right after submitting, then a queued task

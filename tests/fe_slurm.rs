@@ -10,6 +10,9 @@
 //!  cargo test --release --test fe_slurm -- --ignored --test-threads 1`
 
 mod fe_exec_common;
+mod slurm_common;
+
+use slurm_common::{output, require_cluster, squeue};
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -29,18 +32,6 @@ fn fe_run(args: &[&str], manifest: &Path, results: &Path) -> Command {
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
     c
-}
-
-fn output(mut c: Command) -> (Option<i32>, String) {
-    let o = c.output().unwrap();
-    (
-        o.status.code(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        ),
-    )
 }
 
 /// The manifest of the FE tests (no solver needed to load it).
@@ -85,18 +76,6 @@ fn slurm_missing_or_not_running_is_one_clear_error() {
         "{text}"
     );
     assert!(!text.contains("panicked"), "{text}");
-}
-
-fn require_cluster() {
-    let ok = Command::new("sinfo")
-        .args(["-h", "-o", "%T"])
-        .output()
-        .map(|o| o.status.success() && !o.stdout.is_empty())
-        .unwrap_or(false);
-    assert!(
-        ok,
-        "no SLURM cluster answers: run `scripts/slurm-local start` and export SLURM_CONF=/tmp/tribo-slurm/slurm.conf"
-    );
 }
 
 /// The library's curves, without provenance (which records wall times).
@@ -159,17 +138,6 @@ fn slurm_quick_library_equals_the_local_one_bit_for_bit() {
         text.contains("arrays none") || text.contains("ran on SLURM (0 succeeded"),
         "{text}"
     );
-}
-
-fn squeue() -> Vec<(String, String)> {
-    let o = Command::new("squeue")
-        .args(["-h", "-r", "-o", "%i|%t"])
-        .output()
-        .unwrap();
-    String::from_utf8_lossy(&o.stdout)
-        .lines()
-        .filter_map(|l| l.split_once('|').map(|(a, b)| (a.to_owned(), b.to_owned())))
-        .collect()
 }
 
 /// tribo killed (kill -9) while its tasks run, then a running task

@@ -7,10 +7,9 @@
 //! topography.json and PNGs; the depth-map data files (.npy/.vti) only
 //! with `--depth-maps`.
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use clap::Args;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 use tribo::curves::eval::InterpolationMode;
 use tribo::scene::design::{load_design, run_design, DoeOptions};
 use tribo::scene::pipeline::RunOptions;
@@ -33,30 +32,9 @@ pub struct DoeArgs {
     /// except one holding a SLURM batch of the same design, which is continued.
     #[arg(long)]
     pub force: bool,
-    /// Where the runs go: here, or one SLURM array task per run (docs/cluster.md).
-    #[arg(long, value_enum, default_value = "local")]
-    pub executor: super::fe_run::ExecutorArg,
-    /// SLURM partition (default: the cluster's default partition).
-    #[arg(long, value_name = "P")]
-    pub partition: Option<String>,
-    /// SLURM account to charge.
-    #[arg(long, value_name = "A")]
-    pub account: Option<String>,
-    /// SLURM wall time of one run (default 02:00:00).
-    #[arg(long, value_name = "T")]
-    pub time: Option<String>,
-    /// Memory of one SLURM task, MB (default 2000).
-    #[arg(long, value_name = "MB")]
-    pub mem_per_job: Option<u64>,
-    /// SLURM tasks running at the same time.
-    #[arg(long, value_name = "N", default_value_t = 32)]
-    pub max_parallel: usize,
-    /// Submissions of one SLURM task in all before its run counts as failed.
-    #[arg(long, value_name = "N", default_value_t = 3)]
-    pub max_submits: usize,
-    /// Shell lines each SLURM task runs first (e.g. "module load ...").
-    #[arg(long, value_name = "LINES")]
-    pub slurm_setup: Option<String>,
+    /// The executor and its SLURM settings.
+    #[command(flatten)]
+    pub exec: super::ExecutorArgs,
     /// No progress bars (SLURM executor; task ends are still printed).
     #[arg(long)]
     pub no_progress: bool,
@@ -219,7 +197,7 @@ pub fn run_task(args: DoeRunTaskArgs) -> anyhow::Result<()> {
 
 /// Runs `tribo doe`.
 pub fn run(args: DoeArgs) -> anyhow::Result<()> {
-    let slurm = args.executor == super::fe_run::ExecutorArg::Slurm;
+    let slurm = args.exec.is_slurm();
     // The tasks on the nodes must find the same files from another folder.
     let design = if slurm {
         args.design.absolute()
@@ -310,12 +288,11 @@ fn run_slurm(
     done: &tribo::scene::design::OnDone<'_>,
 ) -> anyhow::Result<Option<tribo::scene::design::DoeOutcome>> {
     use tribo::scene::design_slurm as ds;
-    if args.max_parallel == 0 {
-        bail!("--max-parallel 0: at least one task must run at a time (allowed: 1 or more)");
-    }
-    if args.max_submits == 0 {
-        bail!("--max-submits 0: every run needs at least one submission (allowed: 1 or more)");
-    }
+    let slurm = args.exec.slurm_options(
+        ds::DEFAULT_TIME.into(),
+        ds::DEFAULT_MEM_MB,
+        !args.no_progress,
+    )?;
     tribo::slurm::check_slurm()?;
     let key = ds::batch_key(scenes, opts);
     let out_dir = if !args.force && ds::is_resumable(&args.out, &key) {
@@ -332,17 +309,6 @@ fn run_slurm(
         // if this call is interrupted.
         d.finish()?;
         d
-    };
-    let slurm = tribo::slurm::SlurmOptions {
-        partition: args.partition.clone(),
-        account: args.account.clone(),
-        time: Some(args.time.clone().unwrap_or_else(|| ds::DEFAULT_TIME.into())),
-        mem_mb: args.mem_per_job.unwrap_or(ds::DEFAULT_MEM_MB),
-        max_parallel: args.max_parallel,
-        max_submits: args.max_submits,
-        setup: args.slurm_setup.clone(),
-        poll: Duration::from_secs(2),
-        show_progress: !args.no_progress,
     };
     let exe = std::env::current_exe().context("cannot find the tribo executable")?;
     let mut command = vec![exe.display().to_string(), "doe-run-task".into()];

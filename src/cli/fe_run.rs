@@ -24,14 +24,6 @@ pub enum GridTopArg {
     Max,
 }
 
-/// Where the jobs run.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ExecutorArg {
-    /// On this machine, --jobs at a time.
-    Local,
-    /// As one SLURM job array (sbatch), followed with squeue.
-    Slurm,
-}
 
 /// Run FE jobs headless, N at a time, and build the curve library.
 #[derive(Args, Debug)]
@@ -78,30 +70,9 @@ pub struct FeRunArgs {
     /// any missing ones) again.
     #[arg(long)]
     pub repair: bool,
-    /// Where the jobs run: here, or as a SLURM job array (see docs/cluster.md).
-    #[arg(long, value_enum, default_value = "local")]
-    pub executor: ExecutorArg,
-    /// SLURM partition (default: the cluster's default partition).
-    #[arg(long, value_name = "P")]
-    pub partition: Option<String>,
-    /// SLURM account to charge.
-    #[arg(long, value_name = "A")]
-    pub account: Option<String>,
-    /// SLURM wall time of one task (e.g. 00:30:00; default by accuracy level).
-    #[arg(long, value_name = "T")]
-    pub time: Option<String>,
-    /// Memory of one SLURM task, MB (default by accuracy level).
-    #[arg(long, value_name = "MB")]
-    pub mem_per_job: Option<u64>,
-    /// SLURM tasks running at the same time.
-    #[arg(long, value_name = "N", default_value_t = 32)]
-    pub max_parallel: usize,
-    /// Submissions of one SLURM task in all before it counts as failed.
-    #[arg(long, value_name = "N", default_value_t = 3)]
-    pub max_submits: usize,
-    /// Shell lines each SLURM task runs first (e.g. "module load freefem gmsh").
-    #[arg(long, value_name = "LINES")]
-    pub slurm_setup: Option<String>,
+    /// The executor and its SLURM settings.
+    #[command(flatten)]
+    pub exec: super::ExecutorArgs,
 }
 
 /// Arguments of the hidden `tribo fe-run-task` (one array task).
@@ -254,7 +225,7 @@ pub fn run(args: FeRunArgs) -> anyhow::Result<()> {
         None => newest_manifest()?,
     };
     let manifest = Manifest::load(&mpath)?;
-    if args.executor == ExecutorArg::Slurm && !(args.verify || args.repair) {
+    if args.exec.is_slurm() && !(args.verify || args.repair) {
         tribo::fe::slurm::check_slurm()?;
     }
     let base = Manifest::base_dir(&mpath);
@@ -340,7 +311,7 @@ pub fn run(args: FeRunArgs) -> anyhow::Result<()> {
     };
     let t0 = std::time::Instant::now();
     tribo::fe::run::install_interrupt_handler();
-    if args.executor == ExecutorArg::Slurm {
+    if args.exec.is_slurm() {
         return run_slurm(&args, &manifest, &mpath, &results_dir, time_limit, t0);
     }
     let summary = match run_manifest(&manifest, &mpath, &opts, &source) {
@@ -408,26 +379,11 @@ fn run_slurm(
     if args.force {
         bail!("--force is not available with --executor slurm (remove the cache entries, or use --repair for bad ones)");
     }
-    if args.max_parallel == 0 {
-        bail!("--max-parallel 0: at least one task must run at a time (allowed: 1 or more)");
-    }
-    let opts = tribo::fe::slurm::SlurmOptions {
-        partition: args.partition.clone(),
-        account: args.account.clone(),
-        time: Some(
-            args.time
-                .clone()
-                .unwrap_or_else(|| tribo::fe::slurm::default_time(&manifest.accuracy).into()),
-        ),
-        mem_mb: args
-            .mem_per_job
-            .unwrap_or_else(|| tribo::fe::slurm::default_mem_mb(&manifest.accuracy)),
-        max_parallel: args.max_parallel,
-        max_submits: args.max_submits,
-        setup: args.slurm_setup.clone(),
-        poll: Duration::from_secs(2),
-        show_progress: !args.no_progress,
-    };
+    let opts = args.exec.slurm_options(
+        tribo::fe::slurm::default_time(&manifest.accuracy, manifest.kinematics),
+        tribo::fe::slurm::default_mem_mb(&manifest.accuracy, manifest.kinematics),
+        !args.no_progress,
+    )?;
     let summary = tribo::fe::slurm::run_on_slurm(
         manifest,
         mpath,
@@ -466,7 +422,7 @@ fn run_slurm(
         bail!(
             "{} SLURM tasks failed after {} submissions each: {}",
             ids.len(),
-            args.max_submits,
+            args.exec.max_submits,
             ids.join(", ")
         );
     }

@@ -887,6 +887,58 @@ pub fn store_cached_checked(
     }
 }
 
+/// The job a finished attempt belongs to, for [`accept_result`].
+#[derive(Debug, Clone, Copy)]
+pub struct AcceptJob<'a> {
+    /// Job id (for messages).
+    pub id: &'a str,
+    /// The job's content hash.
+    pub hash: &'a str,
+    /// The job's load control (what [`verify_result`] checks against).
+    pub control: &'a Control,
+}
+
+/// The one way a finished job's result enters the cache, for every caller
+/// (`fe-run` on either executor, the accuracy report's direct jobs): no
+/// command failed (whatever the folder holds), the result carries the
+/// job's hash, and [`verify_result`] passes against the job's control; it
+/// is then stored with [`store_cached_checked`] (with `progress_csv` if
+/// that file exists). `read` turns the attempt's outputs into the result
+/// (`runner_wall_s` is set to `wall_s` here); after a failed command it is
+/// only asked for a detail for the message.
+pub fn accept_result(
+    results_dir: &Path,
+    job: &AcceptJob<'_>,
+    how: &CommandsEnded,
+    wall_s: f64,
+    progress_csv: &Path,
+    read: &dyn Fn() -> Result<CachedResult, String>,
+) -> Result<(), String> {
+    if let CommandsEnded::Failed { command, status } = how {
+        let detail = read().err().map(|e| format!("; {e}")).unwrap_or_default();
+        return Err(format!("`{command}` exited with {status}{detail}"));
+    }
+    let mut result = read()?;
+    result.runner_wall_s = wall_s;
+    if result.hash != job.hash {
+        return Err(format!(
+            "result hash {} does not match the job hash {}",
+            result.hash, job.hash
+        ));
+    }
+    verify_result(&result, job.control).map_err(|e| format!("result rejected: {e}"))?;
+    let csv = progress_csv.exists().then_some(progress_csv);
+    match store_cached_checked(results_dir, &result, csv)
+        .map_err(|e| format!("cannot store the result in the cache: {e}"))?
+    {
+        Stored::New(_) => Ok(()),
+        Stored::KeptExisting { reason, .. } => {
+            eprintln!("{:>10} kept its cached result: {reason}", job.id);
+            Ok(())
+        }
+    }
+}
+
 /// Checks a solver's steps against its job's load control: at least one
 /// step, finite values, depth strictly increasing, force ≥ 0 and never
 /// below 99 % of its running maximum (a monotone curve up to solver noise),
@@ -1403,38 +1455,15 @@ fn run_selected<S: JobSource + ?Sized>(
         manifest.jobs.iter().map(|j| (j.id.as_str(), j)).collect();
     summary.reports = run_jobs(&runner, &opts.runner, |rj, how, wall_s| {
         let mj = by_id[rj.id.as_str()];
-        if let CommandsEnded::Failed { command, status } = how {
-            // Whatever the folder holds, a failed command is no result.
-            let detail = source
-                .read(mj, &rj.dir, how)
-                .err()
-                .map(|e| format!("; {e}"))
-                .unwrap_or_default();
-            return Err(format!("`{command}` exited with {status}{detail}"));
-        }
-        let mut result = source.read(mj, &rj.dir, how)?;
-        result.runner_wall_s = wall_s;
-        if result.hash != mj.hash {
-            return Err(format!(
-                "result hash {} does not match the job hash {}",
-                result.hash, mj.hash
-            ));
-        }
-        verify_result(&result, &mj.control).map_err(|e| format!("result rejected: {e}"))?;
+        let job = AcceptJob {
+            id: &rj.id,
+            hash: &mj.hash,
+            control: &mj.control,
+        };
         let csv = rj.dir.join(&opts.runner.progress_file);
-        match store_cached_checked(
-            &opts.results_dir,
-            &result,
-            csv.exists().then_some(csv.as_path()),
-        )
-        .map_err(|e| format!("cannot store the result in the cache: {e}"))?
-        {
-            Stored::New(_) => Ok(()),
-            Stored::KeptExisting { reason, .. } => {
-                eprintln!("{:>10} kept its cached result: {reason}", rj.id);
-                Ok(())
-            }
-        }
+        accept_result(&opts.results_dir, &job, how, wall_s, &csv, &|| {
+            source.read(mj, &rj.dir, how)
+        })
     });
     if interrupted() {
         let done = summary
@@ -1491,5 +1520,84 @@ mod tests {
         assert!(install_hint("gmsh").ends_with("gmsh"));
         assert!(install_hint("/usr/bin/FreeFem++").contains("freefem++ libfreefem++"));
         assert!(install_hint("python3").contains("python3-dolfinx"));
+    }
+
+    fn result(hash: &str, forces: &[f64], stop: &str) -> CachedResult {
+        CachedResult {
+            format: RESULT_FORMAT.into(),
+            job_id: "t00-cu".into(),
+            hash: hash.into(),
+            solver: "freefem".into(),
+            solver_version: "4.11".into(),
+            steps: forces
+                .iter()
+                .enumerate()
+                .map(|(i, &f)| StepRecord {
+                    depth_m: (i + 1) as f64 * 1e-6,
+                    force_n: f,
+                    area_m2: 1e-10,
+                    newton_its: 3,
+                    cutbacks: 0,
+                })
+                .collect(),
+            stop_reason: stop.into(),
+            dofs: 10,
+            solver_wall_s: 1.0,
+            solver_cpu_s: 1.0,
+            runner_wall_s: 0.0,
+            timings: serde_json::Value::Null,
+        }
+    }
+
+    /// Only a result of a clean run, with the job's hash and steps that pass
+    /// `verify_result`, enters the cache; every rejection names its reason.
+    #[test]
+    fn accept_result_stores_verified_results_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let results = dir.path();
+        let control = Control {
+            force_target_n: 10.0,
+            depth_max_m: 1e-3,
+            n_steps: 10,
+            penalty_factor: 10.0,
+            newton_rtol: 1e-8,
+            max_newton_its: 20,
+            max_cutbacks: 4,
+            kinematics: crate::fe::job::Kinematics::Small,
+        };
+        let job = AcceptJob {
+            id: "t00-cu",
+            hash: "abc",
+            control: &control,
+        };
+        let csv = dir.path().join("no-steps.csv");
+        let ok = CommandsEnded::AllSucceeded;
+        let failed = CommandsEnded::Failed {
+            command: "FreeFem++ deck.edp".into(),
+            status: "exit status: 1".into(),
+        };
+        let good = || Ok(result("abc", &[1.0, 5.0, 10.0], "force_target"));
+        // A failed command is no result, even when the folder reads fine.
+        let e = accept_result(results, &job, &failed, 2.0, &csv, &good).unwrap_err();
+        assert!(e.contains("`FreeFem++ deck.edp` exited"), "{e}");
+        // Force falling on the way: rejected by verify_result.
+        let bad = || Ok(result("abc", &[1.0, 5.0, 3.0, 10.0], "force_target"));
+        let e = accept_result(results, &job, &ok, 2.0, &csv, &bad).unwrap_err();
+        assert!(
+            e.contains("result rejected") && e.contains("not monotone"),
+            "{e}"
+        );
+        // Stop criterion claimed but not reached.
+        let short = || Ok(result("abc", &[1.0, 5.0], "force_target"));
+        let e = accept_result(results, &job, &ok, 2.0, &csv, &short).unwrap_err();
+        assert!(e.contains("below the target"), "{e}");
+        // Another job's result.
+        let other = || Ok(result("xyz", &[1.0, 5.0, 10.0], "force_target"));
+        let e = accept_result(results, &job, &ok, 2.0, &csv, &other).unwrap_err();
+        assert!(e.contains("does not match the job hash abc"), "{e}");
+        assert!(load_cached(results, "abc").is_none(), "nothing was cached");
+        accept_result(results, &job, &ok, 2.0, &csv, &good).unwrap();
+        let r = load_cached(results, "abc").unwrap();
+        assert_eq!((r.steps.len(), r.runner_wall_s), (3, 2.0));
     }
 }

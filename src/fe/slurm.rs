@@ -6,6 +6,7 @@
 //! submitting host. A task is done when its job's hash has a complete,
 //! verified cache entry. The batch folder is `<manifest folder>/slurm/`.
 
+use crate::fe::job::Kinematics;
 use crate::fe::manifest::Manifest;
 use crate::fe::run::{load_cached, progress_from_csv, ATTEMPT_DIR, LOG_FILE};
 pub use crate::slurm::{
@@ -17,23 +18,51 @@ use std::path::{Path, PathBuf};
 /// Batch folder name inside the manifest folder.
 pub const BATCH_DIR: &str = "slurm";
 
-/// Default memory of one task by accuracy level, MB (the solver's peak
-/// with a wide margin; override with `--mem-per-job`).
-pub fn default_mem_mb(accuracy: &str) -> u64 {
-    match accuracy {
-        "draft" => 1000,
-        "standard" => 2000,
-        _ => 4000,
+/// Measured cost of one dolfinx job (gmsh + solver) of the built-in
+/// example particle (docs/cluster.md, "Memory and time per job"): peak
+/// resident memory, MB, and CPU time, s, by accuracy level and kinematics.
+/// Levels not measured are scaled from the measured ones by the measured
+/// draft → standard ratio.
+pub fn measured_job_cost(accuracy: &str, kinematics: Kinematics) -> (f64, f64) {
+    const DRAFT: (f64, f64) = (141.4, 13.9);
+    const STANDARD: (f64, f64) = (197.4, 75.2);
+    let step = (STANDARD.0 / DRAFT.0, STANDARD.1 / DRAFT.1);
+    let small = match accuracy {
+        "draft" => DRAFT,
+        "standard" => STANDARD,
+        _ => (STANDARD.0 * step.0, STANDARD.1 * step.1),
+    };
+    match kinematics {
+        Kinematics::Small => small,
+        // Finite strain over small strain, both at draft.
+        Kinematics::Finite => (small.0 * FINITE_OVER_SMALL.0, small.1 * FINITE_OVER_SMALL.1),
     }
 }
 
-/// Default wall time of one task by accuracy level (SLURM syntax).
-pub fn default_time(accuracy: &str) -> &'static str {
-    match accuracy {
-        "draft" => "00:30:00",
-        "standard" => "02:00:00",
-        _ => "08:00:00",
-    }
+/// Finite over small strain at draft: (peak memory ratio, CPU ratio).
+const FINITE_OVER_SMALL: (f64, f64) = (1.0, 1.0);
+
+/// Margin of the default memory over [`measured_job_cost`] (other
+/// particles and meshes, the other solver).
+pub const MEM_MARGIN: f64 = 4.0;
+/// Margin of the default wall time over [`measured_job_cost`]'s CPU time
+/// (slower orientations and nodes, a shared node).
+pub const TIME_MARGIN: f64 = 20.0;
+
+/// Default memory of one task, MB: [`MEM_MARGIN`] × the measured peak,
+/// at least 500 MB, rounded up to 100 MB (override with `--mem-per-job`).
+pub fn default_mem_mb(accuracy: &str, kinematics: Kinematics) -> u64 {
+    let mb = (MEM_MARGIN * measured_job_cost(accuracy, kinematics).0).max(500.0);
+    (mb / 100.0).ceil() as u64 * 100
+}
+
+/// Default wall time of one task (SLURM syntax): [`TIME_MARGIN`] × the
+/// measured CPU time, at least 15 minutes, rounded up to 5 minutes
+/// (override with `--time`).
+pub fn default_time(accuracy: &str, kinematics: Kinematics) -> String {
+    let s = (TIME_MARGIN * measured_job_cost(accuracy, kinematics).1).max(900.0);
+    let min = (s / 300.0).ceil() as u64 * 5;
+    format!("{:02}:{:02}:00", min / 60, min % 60)
 }
 
 /// The FE side of a batch: a task (job id) is done when its hash is cached.
@@ -150,4 +179,28 @@ pub fn run_on_slurm(
 /// The job id of task `task` in the task list `tasks_file`.
 pub fn task_job_id(tasks_file: &Path, task: usize) -> Result<String, SlurmError> {
     crate::slurm::task_label(tasks_file, task)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_follow_the_measured_cost_with_margin() {
+        for level in ["draft", "standard", "fine"] {
+            for k in [Kinematics::Small, Kinematics::Finite] {
+                let (mb, cpu_s) = measured_job_cost(level, k);
+                let mem = default_mem_mb(level, k);
+                assert!(mem as f64 >= MEM_MARGIN * mb && mem.is_multiple_of(100), "{level}");
+                let t = default_time(level, k);
+                let p: Vec<u64> = t.split(':').map(|x| x.parse().unwrap()).collect();
+                let secs = (p[0] * 3600 + p[1] * 60 + p[2]) as f64;
+                assert!(secs >= TIME_MARGIN * cpu_s && secs >= 900.0, "{level}: {t}");
+            }
+        }
+        // Finer levels never get less.
+        let m = |l| default_mem_mb(l, Kinematics::Small);
+        assert!(m("draft") <= m("standard") && m("standard") <= m("fine"));
+        assert_eq!(default_time("draft", Kinematics::Small), "00:15:00");
+    }
 }

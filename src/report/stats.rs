@@ -31,6 +31,18 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// The summary of no value: n = 0, every statistic NaN.
+    pub const EMPTY: Summary = Summary {
+        n: 0,
+        mean: f64::NAN,
+        std: f64::NAN,
+        min: f64::NAN,
+        q1: f64::NAN,
+        median: f64::NAN,
+        q3: f64::NAN,
+        max: f64::NAN,
+    };
+
     /// Summarises `x` (non-finite values are ignored). `None` when no
     /// finite value is left.
     pub fn of(x: &[f64]) -> Option<Summary> {

@@ -325,16 +325,7 @@ mod tests {
     #[test]
     fn record_file_keeps_nan_and_every_bit() {
         let s = Summary::of(&[0.1, 0.2, 1.0 / 3.0]).unwrap();
-        let nan = Summary {
-            n: 0,
-            mean: f64::NAN,
-            std: f64::NAN,
-            min: f64::NAN,
-            q1: f64::NAN,
-            median: f64::NAN,
-            q3: f64::NAN,
-            max: f64::NAN,
-        };
+        let nan = Summary::EMPTY;
         let rec = RunRecord {
             scene: "a".into(),
             seed: 7,

@@ -413,16 +413,7 @@ impl SceneRun {
     pub fn doe_record(&self, run_dir: &str) -> (RunRecord, RunSamples) {
         let ts = &self.sim.timeseries;
         let i0 = self.sim.stats_start_index.min(ts.t_s.len());
-        let nan = Summary {
-            n: 0,
-            mean: f64::NAN,
-            std: f64::NAN,
-            min: f64::NAN,
-            q1: f64::NAN,
-            median: f64::NAN,
-            q3: f64::NAN,
-            max: f64::NAN,
-        };
+        let nan = Summary::EMPTY;
         let fn_n = Summary::of(&ts.fn_n[i0..]).unwrap_or(nan);
         let h0 = Summary::of(&ts.h0_m[i0..]).unwrap_or(nan);
         let h0dot = Summary::of(&ts.h0dot_m_per_s[i0..]).unwrap_or(nan);

@@ -342,7 +342,7 @@ pub fn fe_orientation_row(
             .unwrap_or_else(|| "jobs".into())
     );
     let direct_base = base.parent().unwrap_or(&base).join(dir_name);
-    let mut todo: Vec<(RunnerJob, String)> = Vec::new();
+    let mut todo: Vec<(RunnerJob, String, crate::fe::job::Control)> = Vec::new();
     let mut queued = std::collections::BTreeSet::new();
     for (k, p) in plans.iter().enumerate() {
         for (job, hash, body) in [
@@ -370,6 +370,7 @@ pub fn fe_orientation_row(
                     force_target_n: job.input.control.force_target_n,
                 },
                 hash.clone(),
+                job.input.control,
             ));
         }
     }
@@ -377,24 +378,24 @@ pub fn fe_orientation_row(
     if !todo.is_empty() {
         let jobs: Vec<RunnerJob> = todo.iter().map(|t| t.0.clone()).collect();
         run::check_programs(&jobs).map_err(|e| stage(e.to_string()))?;
-        let hash_of: std::collections::BTreeMap<&str, &str> = todo
+        let job_of: std::collections::BTreeMap<&str, run::AcceptJob<'_>> = todo
             .iter()
-            .map(|(j, h)| (j.id.as_str(), h.as_str()))
+            .map(|(j, h, c)| {
+                let job = run::AcceptJob {
+                    id: &j.id,
+                    hash: h,
+                    control: c,
+                };
+                (j.id.as_str(), job)
+            })
             .collect();
+        // The same acceptance as `fe-run`: verified results only.
         let reports = run::run_jobs(&jobs, &opts.runner, |rj, how, wall_s| {
-            let mut result = run::cached_result_of(
-                backend.as_ref(),
-                &manifest,
-                &rj.id,
-                hash_of[rj.id.as_str()],
-                &rj.dir,
-                how,
-            )?;
-            result.runner_wall_s = wall_s;
+            let job = &job_of[rj.id.as_str()];
             let csv = rj.dir.join(&opts.runner.progress_file);
-            run::store_cached(&results_dir, &result, csv.exists().then_some(csv.as_path()))
-                .map(|_| ())
-                .map_err(|e| format!("cannot store the result in the cache: {e}"))
+            run::accept_result(&results_dir, job, how, wall_s, &csv, &|| {
+                run::cached_result_of(backend.as_ref(), &manifest, &rj.id, job.hash, &rj.dir, how)
+            })
         });
         let failed: Vec<String> = reports
             .iter()
