@@ -24,7 +24,6 @@ pub enum GridTopArg {
     Max,
 }
 
-
 /// Run FE jobs headless, N at a time, and build the curve library.
 #[derive(Args, Debug)]
 pub struct FeRunArgs {

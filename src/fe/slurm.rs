@@ -39,8 +39,10 @@ pub fn measured_job_cost(accuracy: &str, kinematics: Kinematics) -> (f64, f64) {
     }
 }
 
-/// Finite over small strain at draft: (peak memory ratio, CPU ratio).
-const FINITE_OVER_SMALL: (f64, f64) = (1.0, 1.0);
+/// Finite over small strain at draft: (peak memory ratio, CPU ratio). A
+/// lower bound: the measured finite-strain job had not converged when it
+/// was stopped (docs/cluster.md).
+const FINITE_OVER_SMALL: (f64, f64) = (162.4 / 141.4, 472.7 / 13.9);
 
 /// Margin of the default memory over [`measured_job_cost`] (other
 /// particles and meshes, the other solver).
@@ -62,7 +64,12 @@ pub fn default_mem_mb(accuracy: &str, kinematics: Kinematics) -> u64 {
 pub fn default_time(accuracy: &str, kinematics: Kinematics) -> String {
     let s = (TIME_MARGIN * measured_job_cost(accuracy, kinematics).1).max(900.0);
     let min = (s / 300.0).ceil() as u64 * 5;
-    format!("{:02}:{:02}:00", min / 60, min % 60)
+    let (d, h, m) = (min / 1440, min / 60 % 24, min % 60);
+    if d > 0 {
+        format!("{d}-{h:02}:{m:02}:00")
+    } else {
+        format!("{h:02}:{m:02}:00")
+    }
 }
 
 /// The FE side of a batch: a task (job id) is done when its hash is cached.
@@ -191,10 +198,16 @@ mod tests {
             for k in [Kinematics::Small, Kinematics::Finite] {
                 let (mb, cpu_s) = measured_job_cost(level, k);
                 let mem = default_mem_mb(level, k);
-                assert!(mem as f64 >= MEM_MARGIN * mb && mem.is_multiple_of(100), "{level}");
+                assert!(
+                    mem as f64 >= MEM_MARGIN * mb && mem.is_multiple_of(100),
+                    "{level}"
+                );
                 let t = default_time(level, k);
-                let p: Vec<u64> = t.split(':').map(|x| x.parse().unwrap()).collect();
-                let secs = (p[0] * 3600 + p[1] * 60 + p[2]) as f64;
+                let (days, hms) = t.split_once('-').unwrap_or(("0", &t));
+                let p: Vec<u64> = hms.split(':').map(|x| x.parse().unwrap()).collect();
+                let secs =
+                    (days.parse::<u64>().unwrap() * 86400 + p[0] * 3600 + p[1] * 60 + p[2]) as f64;
+                assert!(p[0] < 24 && p[1] < 60, "{t}");
                 assert!(secs >= TIME_MARGIN * cpu_s && secs >= 900.0, "{level}: {t}");
             }
         }
