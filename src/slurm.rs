@@ -165,6 +165,29 @@ pub struct SlurmSummary {
     pub found_in_flight: usize,
 }
 
+impl SlurmSummary {
+    /// `N ran on SLURM (a succeeded, b failed, c resubmitted, d found in flight)`.
+    pub fn ran_text(&self) -> String {
+        format!(
+            "{} ran on SLURM ({} succeeded, {} failed, {} resubmitted, {} found in flight)",
+            self.done.len() + self.failed.len(),
+            self.done.len(),
+            self.failed.len(),
+            self.resubmitted,
+            self.found_in_flight
+        )
+    }
+
+    /// The array ids, comma separated, or `none`.
+    pub fn arrays_text(&self) -> String {
+        if self.array_ids.is_empty() {
+            "none".into()
+        } else {
+            self.array_ids.join(", ")
+        }
+    }
+}
+
 /// Checks that the SLURM client is installed and the controller answers.
 pub fn check_slurm() -> Result<(), SlurmError> {
     for p in ["sbatch", "squeue", "scancel"] {

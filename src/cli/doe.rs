@@ -329,14 +329,10 @@ fn run_slurm(
     };
     out_dir.finish()?;
     println!(
-        "{} runs had a record, {} ran on SLURM ({} succeeded, {} failed, {} resubmitted, {} found in flight); arrays {}",
+        "{} runs had a record, {}; arrays {}",
         s.cached,
-        s.done.len() + s.failed.len(),
-        s.done.len(),
-        s.failed.len(),
-        s.resubmitted,
-        s.found_in_flight,
-        if s.array_ids.is_empty() { "none".into() } else { s.array_ids.join(", ") }
+        s.ran_text(),
+        s.arrays_text()
     );
     Ok(Some(outcome))
 }

@@ -399,15 +399,11 @@ fn run_slurm(
         std::process::exit(130);
     };
     println!(
-        "{} cached, {} ran on SLURM ({} succeeded, {} failed, {} resubmitted, {} found in flight) in {:.1} s; arrays {}",
+        "{} cached, {} in {:.1} s; arrays {}",
         s.cached,
-        s.done.len() + s.failed.len(),
-        s.done.len(),
-        s.failed.len(),
-        s.resubmitted,
-        s.found_in_flight,
+        s.ran_text(),
         t0.elapsed().as_secs_f64(),
-        if s.array_ids.is_empty() { "none".into() } else { s.array_ids.join(", ") }
+        s.arrays_text()
     );
     if args.no_post {
         if !s.failed.is_empty() {
