@@ -162,6 +162,14 @@ pub const MAX_OUTPUT_SAMPLES: usize = 20_000_000;
 pub const MAX_HISTORY_SAMPLES: usize = 50_000_000;
 /// Sample directions of the critical-point search (`tribo particle --samples`).
 pub const SUPPORT_SAMPLES: Range = closed("samples", 100.0, 1e7, "");
+/// Persistence threshold of the support-orientation simplification as a
+/// percentage of the largest particle height (`--persistence 0.1%`).
+pub const PERSISTENCE_PERCENT: Range = closed("persistence", 0.0, 50.0, "%");
+/// Persistence threshold in metres (`--persistence 5um`).
+pub const PERSISTENCE_M: Range = closed("persistence", 0.0, 0.01, "m");
+/// Orientation budget: antipodal pairs of critical points (`--max-pairs`);
+/// 3 is the least any particle has (one max, min and saddle pair).
+pub const MAX_PAIRS: Range = closed("max_pairs", 3.0, 10_000.0, "");
 /// Log-spaced points of the library's force grid (`tribo fe-run --grid-points`).
 pub const GRID_POINTS: Range = closed("grid_points", 2.0, 10_000.0, "");
 /// Metres per file unit of a particle mesh (`--units`/`--scale`).

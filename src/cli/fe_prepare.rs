@@ -6,6 +6,7 @@ use clap::Args;
 use std::path::PathBuf;
 use tribo::fe::levels::AccuracyLevel;
 use tribo::fe::prepare::{backend_by_name, prepare, PrepareOptions};
+use tribo::particle::support::{Persistence, SupportOptions};
 use tribo::particle::Particle;
 
 /// Prepare FE jobs: every support orientation × {copper, steel}.
@@ -39,6 +40,20 @@ pub struct FePrepareArgs {
     /// points of h_p (docs/model.md §1.1).
     #[arg(long, default_value_t = 0)]
     pub extra: usize,
+    /// Persistence threshold of the support orientations (as `tribo
+    /// particle --persistence`): "auto", a percentage of the largest height
+    /// ("0.5%") or a length ("5um").
+    #[arg(long, default_value_t = Persistence::DEFAULT, value_parser = Persistence::parse)]
+    pub persistence: Persistence,
+    /// Orientation budget: at most this many antipodal pairs of critical
+    /// points, i.e. 4 × this many FE jobs (further pairs are merged in
+    /// order of persistence).
+    #[arg(long, default_value_t = SupportOptions::DEFAULT_MAX_PAIRS)]
+    pub max_pairs: usize,
+    /// Use the mesh's convex hull as the particle (for a non-convex or
+    /// multi-body mesh, which is otherwise refused or warned about).
+    #[arg(long)]
+    pub on_hull: bool,
     /// Project root: jobs go to OUT/solver_decks/<particle>/<accuracy>-<solver>/.
     #[arg(long, default_value = ".")]
     pub out: PathBuf,
@@ -54,7 +69,8 @@ pub fn run(args: FePrepareArgs) -> anyhow::Result<()> {
             let (p, warnings) = Particle::load_scaled(path, scale)
                 .with_context(|| format!("cannot load particle {}", path.display()))?;
             p.check_plausible_size(path, "--units")?;
-            for w in warnings {
+            let (p, w2) = p.checked_shape(path, args.on_hull, "--on-hull")?;
+            for w in warnings.into_iter().chain(w2) {
                 eprintln!("warning: {w}");
             }
             p
@@ -73,6 +89,9 @@ pub fn run(args: FePrepareArgs) -> anyhow::Result<()> {
     let mut opts = PrepareOptions::new(args.accuracy);
     opts.kinematics = args.kinematics;
     opts.extra_pairs = args.extra;
+    tribo::ranges::MAX_PAIRS.check_count_as("--max-pairs", args.max_pairs)?;
+    opts.support.persistence = args.persistence;
+    opts.support.max_pairs = args.max_pairs;
     opts.out_dir = args.out.clone();
     let s = prepare(&particle, backend.as_ref(), &opts)?;
     let m = &s.manifest;

@@ -6,7 +6,7 @@ use clap::Args;
 use serde_json::json;
 use std::path::PathBuf;
 use tribo::particle::example::example_stl_text;
-use tribo::particle::support::{support_orientations_with, SupportOptions};
+use tribo::particle::support::{support_orientations_with, Persistence, SupportOptions};
 use tribo::particle::Particle;
 
 /// Arguments of `tribo particle`.
@@ -36,6 +36,19 @@ pub struct ParticleArgs {
     /// Merge detections closer than this angle, degrees (0: none).
     #[arg(long, default_value_t = 0.0)]
     pub merge_deg: f64,
+    /// Persistence threshold of the support orientations: critical pairs
+    /// of h_p whose heights differ by less are merged away. A percentage of
+    /// the largest height ("0.1%") or a length ("5um", "0.005mm").
+    #[arg(long, default_value_t = Persistence::DEFAULT, value_parser = Persistence::parse)]
+    pub persistence: Persistence,
+    /// Orientation budget: at most this many antipodal pairs of critical
+    /// points (further pairs are merged in order of persistence).
+    #[arg(long, default_value_t = SupportOptions::DEFAULT_MAX_PAIRS)]
+    pub max_pairs: usize,
+    /// Use the mesh's convex hull as the particle (for a non-convex or
+    /// multi-body mesh, which is otherwise refused or warned about).
+    #[arg(long)]
+    pub on_hull: bool,
     /// Use the sampling search even for hulls small enough for the exact
     /// exhaustive one.
     #[arg(long)]
@@ -59,7 +72,12 @@ pub fn run(a: ParticleArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let (p, warnings) = match (&a.file, a.builtin.as_deref()) {
-        (Some(f), None) => Particle::load_scaled(f, a.units.metres())?,
+        (Some(f), None) => {
+            let (p, mut w) = Particle::load_scaled(f, a.units.metres())?;
+            let (p, w2) = p.checked_shape(f, a.on_hull, "--on-hull")?;
+            w.extend(w2);
+            (p, w)
+        }
         (None, Some("example")) => (Particle::builtin_example(), Vec::new()),
         (None, Some(other)) => bail!("unknown built-in particle {other:?} (available: example)"),
         _ => bail!("give a mesh FILE or --builtin example"),
@@ -68,6 +86,7 @@ pub fn run(a: ParticleArgs) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     tribo::ranges::SUPPORT_SAMPLES.check_count_as("--samples", a.samples)?;
+    tribo::ranges::MAX_PAIRS.check_count_as("--max-pairs", a.max_pairs)?;
     if !(a.merge_deg.is_finite() && (0.0..=90.0).contains(&a.merge_deg)) {
         bail!("--merge-deg {}: must lie in [0, 90] degrees", a.merge_deg);
     }
@@ -84,10 +103,13 @@ pub fn run(a: ParticleArgs) -> anyhow::Result<()> {
         } else {
             SupportOptions::default().exhaustive_max_vertices
         },
+        persistence: a.persistence,
+        max_pairs: a.max_pairs,
     };
     let t0 = std::time::Instant::now();
     let (set, stats) = support_orientations_with(&p, a.extra, &opt);
     let elapsed = t0.elapsed();
+    let simp = &stats.simplification;
     let obj = json!({
         "particle": p.name,
         "hash": p.hash,
@@ -96,6 +118,24 @@ pub fn run(a: ParticleArgs) -> anyhow::Result<()> {
         "counts": {"max": set.n_max, "min": set.n_min, "saddle": set.n_saddle, "extra": set.n_extra},
         "morse": set.morse,
         "method": if stats.exhaustive { "exhaustive" } else { "sampling" },
+        "simplification": {
+            "persistence": a.persistence.to_string(),
+            "threshold_m": simp.threshold_m,
+            "effective_threshold_m": simp.effective_threshold_m,
+            "max_pairs": simp.max_pairs,
+            "budget_bound": simp.budget_bound,
+            "grid_pairs_before": {"max": simp.before[0], "min": simp.before[1], "saddle": simp.before[2]},
+            "grid_pairs_after": {"max": simp.after[0], "min": simp.after[1], "saddle": simp.after[2]},
+            "largest_cancelled_persistence_m": simp.largest_cancelled_m,
+            "smallest_kept_persistence_m": if simp.smallest_kept_m.is_finite() { json!(simp.smallest_kept_m) } else { json!(null) },
+            "h_p_interpolation_error_m": if stats.h_p_interp_error_m.is_finite() { json!(stats.h_p_interp_error_m) } else { json!(null) },
+            "cancelled": simp.cancelled.iter().map(|c| json!({
+                "kind": c.kind,
+                "extremum_r": [c.extremum_r.x, c.extremum_r.y, c.extremum_r.z],
+                "saddle_r": [c.saddle_r.x, c.saddle_r.y, c.saddle_r.z],
+                "persistence_m": c.persistence_m,
+            })).collect::<Vec<_>>(),
+        },
         "orientations": set.orientations.iter().map(|o| json!({
             "r": [o.r_body.x, o.r_body.y, o.r_body.z],
             "alpha": o.alpha,
@@ -147,6 +187,24 @@ pub fn run(a: ParticleArgs) -> anyhow::Result<()> {
         stats.discrete,
         stats.dropped,
         stats.merged
+    );
+    let pairs = |c: [usize; 3]| format!("{} max, {} min, {} saddle", c[0], c[1], c[2]);
+    eprintln!(
+        "persistence simplification ({}{}, budget {} pairs): grid critical pairs {} → {}; {} pair(s) \
+         merged{}, largest persistence merged {:.3} µm; h_p interpolation error from the set {:.3} µm",
+        a.persistence,
+        if simp.budget_bound {
+            format!(" raised to {:.3} µm by the budget", simp.effective_threshold_m * 1e6)
+        } else {
+            String::new()
+        },
+        simp.max_pairs,
+        pairs(simp.before),
+        pairs(simp.after),
+        simp.cancelled.len(),
+        if simp.cancelled.is_empty() { "" } else { " (listed in orientations.json)" },
+        simp.largest_cancelled_m * 1e6,
+        stats.h_p_interp_error_m * 1e6
     );
     if set.morse != 2 {
         eprintln!(

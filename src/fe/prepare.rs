@@ -33,7 +33,7 @@ use crate::fe::manifest::{
 };
 pub use crate::fe::run::backend_by_name;
 use crate::fe::sphere::sphere_height_field;
-use crate::particle::support::{support_orientations, OrientationSet};
+use crate::particle::support::{support_orientations_with, OrientationSet, SupportOptions};
 use crate::particle::Particle;
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -67,6 +67,9 @@ pub struct PrepareOptions {
     pub force_target_n: f64,
     /// Kinematics of every job (finite strain needs a backend that has it).
     pub kinematics: Kinematics,
+    /// Support-orientation search: persistence threshold and orientation
+    /// budget (docs/model.md §1.1).
+    pub support: SupportOptions,
 }
 
 impl PrepareOptions {
@@ -78,6 +81,7 @@ impl PrepareOptions {
             out_dir: PathBuf::from("."),
             force_target_n: FORCE_TARGET_N,
             kinematics: Kinematics::Small,
+            support: SupportOptions::default(),
         }
     }
 }
@@ -372,7 +376,8 @@ pub fn prepare(
     }
     let solver_version = backend.version()?;
     let templates = backend.templates_for(opts.kinematics);
-    let set: OrientationSet = support_orientations(particle, opts.extra_pairs);
+    let set: OrientationSet =
+        support_orientations_with(particle, opts.extra_pairs, &opts.support).0;
     let r: Vec<Vector3<f64>> = set.orientations.iter().map(|o| o.r_body).collect();
     let anti = antipodes(&r)?;
     let orientations: Vec<ManifestOrientation> = set

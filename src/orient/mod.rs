@@ -11,7 +11,7 @@
 //! Everything numerical works with the unit vector r; the angles are only a
 //! label (they are badly non-uniform near β = ±π/2).
 
-mod hull;
+pub mod hull;
 
 pub use hull::{convex_hull_indexed, HullError};
 

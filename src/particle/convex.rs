@@ -20,6 +20,9 @@ pub struct ConvexSupport {
     /// CSR adjacency: neighbours of vertex i are `adj[adj_start[i]..adj_start[i + 1]]`.
     adj_start: Vec<usize>,
     adj: Vec<usize>,
+    /// CSR vertex → incident faces.
+    vf_start: Vec<usize>,
+    vf: Vec<usize>,
     /// Largest |v| over the hull vertices, m.
     pub radius_m: f64,
 }
@@ -84,6 +87,23 @@ impl ConvexSupport {
             adj[fill[e[1]]] = e[0];
             fill[e[1]] += 1;
         }
+        let mut vf_start = vec![0usize; points.len() + 1];
+        for f in &faces {
+            for &i in f {
+                vf_start[i + 1] += 1;
+            }
+        }
+        for i in 0..points.len() {
+            vf_start[i + 1] += vf_start[i];
+        }
+        let mut fill = vf_start.clone();
+        let mut vf = vec![0usize; vf_start[points.len()]];
+        for (k, f) in faces.iter().enumerate() {
+            for &i in f {
+                vf[fill[i]] = k;
+                fill[i] += 1;
+            }
+        }
         let radius_m = points.iter().map(|p| p.norm()).fold(0.0, f64::max);
         Ok(ConvexSupport {
             points,
@@ -92,6 +112,8 @@ impl ConvexSupport {
             edges,
             adj_start,
             adj,
+            vf_start,
+            vf,
             radius_m,
         })
     }
@@ -99,6 +121,34 @@ impl ConvexSupport {
     /// Neighbours of hull vertex `i` on the hull's edge graph.
     pub fn neighbours(&self, i: usize) -> &[usize] {
         &self.adj[self.adj_start[i]..self.adj_start[i + 1]]
+    }
+
+    /// Faces incident to hull vertex `i` (indices into `faces`).
+    pub fn faces_of(&self, i: usize) -> &[usize] {
+        &self.vf[self.vf_start[i]..self.vf_start[i + 1]]
+    }
+
+    /// The cap of hull vertices with v·r ≥ max_v v·r − `delta`, by a
+    /// breadth-first search over the vertex graph from the support vertex
+    /// (the vertices of a polytope in a half-space induce a connected
+    /// subgraph), so the cost is proportional to the cap, not the hull.
+    /// Returns the vertex indices (unsorted) and max_v v·r.
+    pub fn cap(&self, r: &Vector3<f64>, delta: f64, hint: &mut usize) -> (Vec<usize>, f64) {
+        let (top, hi) = self.argmax(r, hint);
+        let lim = hi - delta;
+        let mut out = vec![top];
+        let mut seen = std::collections::HashSet::from([top]);
+        let mut k = 0;
+        while k < out.len() {
+            let i = out[k];
+            k += 1;
+            for &j in self.neighbours(i) {
+                if self.points[j].dot(r) >= lim && seen.insert(j) {
+                    out.push(j);
+                }
+            }
+        }
+        (out, hi)
     }
 
     /// Support vertex along `r`: (index, max_v v·r), by steepest ascent on the

@@ -26,6 +26,27 @@ pub fn lower_surface_height_field(
     half_width_m: f64,
     n: usize,
 ) -> HeightField {
+    lower_surface_height_field_with(
+        p,
+        r_body,
+        half_width_m,
+        n,
+        p.triangles.len() > LARGE_MESH_TRIANGLES,
+    )
+}
+
+/// [`lower_surface_height_field`] with the ray-casting structure chosen:
+/// `shared_bvh` casts rotated rays on one body-frame BVH kept per particle
+/// (what meshes above [`LARGE_MESH_TRIANGLES`] use), otherwise the mesh is
+/// rotated and a BVH built for this call. Both give the same field up to
+/// round-off.
+pub fn lower_surface_height_field_with(
+    p: &Particle,
+    r_body: &Vector3<f64>,
+    half_width_m: f64,
+    n: usize,
+    shared_bvh: bool,
+) -> HeightField {
     let n = n.max(2);
     let (alpha, beta) = angles_from_r(r_body);
     let rot = rotation_star(alpha, beta);
@@ -44,12 +65,36 @@ pub fn lower_surface_height_field(
         k += 1;
     }
     let (cx, cy) = (cx / k as f64, cy / k as f64);
+    let d = 2.0 * half_width_m / (n - 1) as f64;
+    if shared_bvh {
+        // One BVH of the body-frame mesh per particle; rays rotated into it.
+        let mesh = body_frame_mesh(p);
+        let inv = rot.transpose();
+        let shift = Vector3::new(cx, cy, z_min);
+        let dir = inv * Vector3::z();
+        let gdir = GVec::new(dir.x, dir.y, dir.z);
+        let z0 = -size;
+        let mut height_m = Vec::with_capacity(n * n);
+        for iy in 0..n {
+            let y = -half_width_m + iy as f64 * d;
+            for ix in 0..n {
+                let x = -half_width_m + ix as f64 * d;
+                let o = inv * (Vector3::new(x, y, z0) + shift);
+                let ray = Ray::new(GVec::new(o.x, o.y, o.z), gdir);
+                let h = match mesh.cast_local_ray(&ray, 3.0 * size, true) {
+                    Some(toi) => (z0 + toi).max(0.0),
+                    None => HeightField::MISS_M,
+                };
+                height_m.push(h);
+            }
+        }
+        return HeightField::centred_square(half_width_m, n, height_m);
+    }
     let verts: Vec<GVec> = rotated
         .iter()
         .map(|v| GVec::new(v.x - cx, v.y - cy, v.z - z_min))
         .collect();
     let mesh = TriMesh::new(verts, p.triangles.clone()).expect("a validated mesh is a TriMesh");
-    let d = 2.0 * half_width_m / (n - 1) as f64;
     let z0 = -size;
     let mut height_m = Vec::with_capacity(n * n);
     for iy in 0..n {
@@ -65,4 +110,34 @@ pub fn lower_surface_height_field(
         }
     }
     HeightField::centred_square(half_width_m, n, height_m)
+}
+
+/// Meshes with more triangles than this share one body-frame BVH across
+/// height fields ([`body_frame_mesh`]) instead of building one per
+/// orientation (a scan's 10⁶ triangles take about a second per build);
+/// smaller meshes keep the per-orientation build, bit for bit.
+pub const LARGE_MESH_TRIANGLES: usize = 50_000;
+
+/// The body-frame TriMesh of `p`, built once per particle (by hash) and
+/// kept for the next height fields of the same particle.
+fn body_frame_mesh(p: &Particle) -> std::sync::Arc<TriMesh> {
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Cached = Option<(String, Arc<TriMesh>)>;
+    static CACHE: OnceLock<Mutex<Cached>> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(None));
+    let mut guard = cache.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((hash, mesh)) = guard.as_ref() {
+        if *hash == p.hash {
+            return mesh.clone();
+        }
+    }
+    let verts: Vec<GVec> = p
+        .vertices_body_m
+        .iter()
+        .map(|v| GVec::new(v.x, v.y, v.z))
+        .collect();
+    let mesh =
+        Arc::new(TriMesh::new(verts, p.triangles.clone()).expect("a validated mesh is a TriMesh"));
+    *guard = Some((p.hash.clone(), mesh.clone()));
+    mesh
 }

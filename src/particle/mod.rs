@@ -11,10 +11,13 @@ mod heightfield;
 pub mod io;
 mod mesh;
 pub mod plot;
+pub mod sanity;
 pub mod shapes;
 pub mod support;
 
-pub use heightfield::lower_surface_height_field;
+pub use heightfield::{
+    lower_surface_height_field, lower_surface_height_field_with, LARGE_MESH_TRIANGLES,
+};
 pub use mesh::PLAUSIBLE_SIZE_M;
 
 use nalgebra::{Point3, Vector3};
@@ -140,6 +143,21 @@ pub enum ParticleError {
         size_m: f64,
         /// What to do (the unit the size suggests).
         hint: String,
+    },
+    /// The mesh has several bodies or is strongly non-convex, while the
+    /// model uses its convex hull.
+    #[error(
+        "particle mesh {path} is not one convex body: {what}; tribo models one rigid grain \
+         through its convex hull: split the file into one grain per file, or pass {flag} to \
+         use the convex hull"
+    )]
+    NotOneConvexBody {
+        /// The file.
+        path: PathBuf,
+        /// What differs (volumes, body count).
+        what: String,
+        /// The option that selects the hull.
+        flag: String,
     },
     /// The convex hull of the vertices could not be built.
     #[error("particle mesh {path}: convex hull failed: {source}")]

@@ -123,3 +123,80 @@ pub fn ellipsoid_mesh(semi_axes_m: [f64; 3], level: u32) -> (Vec<Point3<f64>>, V
         .collect();
     (pts, t)
 }
+
+/// Geodesic sphere of frequency `freq`: every icosahedron face split into
+/// freq² triangles (20·freq² outward triangles, 10·freq² + 2 vertices),
+/// projected to the unit sphere; then every vertex u moves to
+/// `radius(u)·u` (m). Any positive `radius` gives a closed star-shaped,
+/// non-self-intersecting mesh, so this generates test grains of any size:
+/// spheres, ellipsoids, and rough "scanned" surfaces (radius with noise).
+pub fn geodesic_star_mesh(
+    freq: u32,
+    radius: impl Fn(&nalgebra::Vector3<f64>) -> f64,
+) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
+    use nalgebra::Vector3;
+    let (ico_v, ico_t) = ellipsoid_mesh([1.0; 3], 0);
+    let n = freq.max(1) as usize;
+    let ico: Vec<Vector3<f64>> = ico_v.iter().map(|p| p.coords).collect();
+    let mut verts: Vec<Vector3<f64>> = ico.clone();
+    // Interior points of every icosahedron edge, shared by its two faces.
+    let mut edge_pts: HashMap<(u32, u32), Vec<u32>> = HashMap::new();
+    let mut edge = |a: u32, b: u32, verts: &mut Vec<Vector3<f64>>| -> Vec<u32> {
+        let key = (a.min(b), a.max(b));
+        let list = edge_pts.entry(key).or_insert_with(|| {
+            let (p, q) = (ico[key.0 as usize], ico[key.1 as usize]);
+            (1..n)
+                .map(|k| {
+                    let t = k as f64 / n as f64;
+                    verts.push((p * (1.0 - t) + q * t).normalize());
+                    (verts.len() - 1) as u32
+                })
+                .collect()
+        });
+        if a < b {
+            list.clone()
+        } else {
+            list.iter().rev().copied().collect()
+        }
+    };
+    let mut tris = Vec::with_capacity(20 * n * n);
+    for f in &ico_t {
+        let [a, b, c] = *f;
+        let ab = edge(a, b, &mut verts);
+        let ac = edge(a, c, &mut verts);
+        let bc = edge(b, c, &mut verts);
+        // grid[i][j]: the point a + i/n (b − a) + j/n (c − a), i + j ≤ n.
+        let mut grid: Vec<Vec<u32>> = Vec::with_capacity(n + 1);
+        for i in 0..=n {
+            let mut row = Vec::with_capacity(n + 1 - i);
+            for j in 0..=(n - i) {
+                let id = match (i, j) {
+                    (0, 0) => a,
+                    (i, 0) if i == n => b,
+                    (0, j) if j == n => c,
+                    (i, 0) => ab[i - 1],
+                    (0, j) => ac[j - 1],
+                    (i, j) if i + j == n => bc[j - 1],
+                    (i, j) => {
+                        let (pa, pb, pc) = (ico[a as usize], ico[b as usize], ico[c as usize]);
+                        let (s, t) = (i as f64 / n as f64, j as f64 / n as f64);
+                        verts.push((pa + (pb - pa) * s + (pc - pa) * t).normalize());
+                        (verts.len() - 1) as u32
+                    }
+                };
+                row.push(id);
+            }
+            grid.push(row);
+        }
+        for i in 0..n {
+            for j in 0..(n - i) {
+                tris.push([grid[i][j], grid[i + 1][j], grid[i][j + 1]]);
+                if i + j + 1 < n {
+                    tris.push([grid[i + 1][j], grid[i + 1][j + 1], grid[i][j + 1]]);
+                }
+            }
+        }
+    }
+    let pts = verts.iter().map(|u| Point3::from(u * radius(u))).collect();
+    (pts, tris)
+}

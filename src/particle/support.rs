@@ -109,6 +109,17 @@ pub struct SupportOptions {
     /// nearly degenerate max–saddle pairs closer than the sample spacing);
     /// larger ones by sampling and refinement. 0 forces sampling.
     pub exhaustive_max_vertices: usize,
+    /// Persistence threshold: grid critical pairs (extremum, saddle) whose
+    /// heights differ by less are cancelled before refinement.
+    pub persistence: Persistence,
+    /// Orientation budget: at most this many antipodal pairs of critical
+    /// points (more pairs are cancelled in order of persistence).
+    pub max_pairs: usize,
+}
+
+impl SupportOptions {
+    /// Default orientation budget, antipodal pairs.
+    pub const DEFAULT_MAX_PAIRS: usize = 100;
 }
 
 impl Default for SupportOptions {
@@ -117,16 +128,19 @@ impl Default for SupportOptions {
             n_samples: 20_000,
             merge_angle_rad: 0.0,
             exhaustive_max_vertices: 300,
+            persistence: Persistence::DEFAULT,
+            max_pairs: Self::DEFAULT_MAX_PAIRS,
         }
     }
 }
 
 /// Diagnostics of one search (beyond the set itself).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct SupportStats {
     /// Discrete maxima, minima and saddles (with multiplicity) on the grid.
     pub discrete: [usize; 3],
-    /// Detections whose refinement found no verified critical point.
+    /// Detections whose refinement found no verified critical point (after
+    /// a persistence simplification they are kept at their grid direction).
     pub dropped: usize,
     /// Detections merged into others (duplicates or clusters).
     pub merged: usize,
@@ -136,6 +150,16 @@ pub struct SupportStats {
     /// Refined sampling detections not found in the exhaustive set (0
     /// expected; only counted when `exhaustive`).
     pub not_in_exhaustive: usize,
+    /// The persistence simplification of the grid critical points.
+    pub simplification: Simplification,
+    /// Detections left for refinement after simplification (both members
+    /// of each antipodal pair).
+    pub kept_detections: usize,
+    /// Largest |h_p(r) − Σ w_i h_p(r_i)| over the sample grid, m: the error
+    /// of the spherical Delaunay interpolation (docs/model.md §1.4) of h_p
+    /// from the final orientation set (NaN if the set cannot be
+    /// triangulated).
+    pub h_p_interp_error_m: f64,
 }
 
 /// Support orientations with default options ([`SupportOptions::default`])
@@ -299,6 +323,19 @@ fn search(
         }
     }
     let spacing = (4.0 * std::f64::consts::PI / n as f64).sqrt();
+    // Persistence simplification on the antipodal quotient of the grid.
+    let h_max_grid = h.iter().copied().fold(0.0, f64::max);
+    let (detections, simplification) = simplify(
+        &grid,
+        &h,
+        detections,
+        opt.persistence.metres(
+            h_max_grid,
+            hull.points.len() <= Persistence::AUTO_EXACT_MAX_VERTICES,
+        ),
+        opt.max_pairs,
+    );
+    stats.kept_detections = detections.len();
     // Merge clusters of detections (index sum), if asked.
     let detections = merge_clusters(&grid, &h, detections, opt.merge_angle_rad, &mut stats);
     // Detections come in antipodal pairs (grid points 2k and 2k + 1 are
@@ -333,11 +370,35 @@ fn search(
                     reps.push((r, kind));
                 }
             }
-            None => stats.dropped += 1,
+            None => {
+                stats.dropped += 1;
+                // A simplified critical point need not be one of h_p's own
+                // (its pair partners were cancelled around it): keep it at
+                // its grid direction so the set stays Morse-consistent.
+                if !simplification.cancelled.is_empty() {
+                    let r = canonical_sign(grid.points[i]);
+                    if !reps.iter().any(|(q, _)| angle_between(q, &r) < 1e-7) {
+                        reps.push((r, kind));
+                    }
+                }
+            }
         }
     }
-    if hull.points.len() <= opt.exhaustive_max_vertices {
-        let exact = exhaustive_critical_points(hull);
+    // The exhaustive set is exact but unsimplified: used when the
+    // simplification removed nothing, or only grid artefacts (the
+    // simplified grid has the exact set's count of each kind).
+    let exact = (hull.points.len() <= opt.exhaustive_max_vertices)
+        .then(|| exhaustive_critical_points(hull))
+        .filter(|exact| {
+            let n = |k| exact.iter().filter(|(_, q)| *q == k).count();
+            simplification.cancelled.is_empty()
+                || [
+                    n(CriticalKind::Max),
+                    n(CriticalKind::Min),
+                    n(CriticalKind::Saddle),
+                ] == simplification.after
+        });
+    if let Some(exact) = exact {
         stats.exhaustive = true;
         stats.not_in_exhaustive = reps
             .iter()
@@ -406,6 +467,8 @@ fn search(
         .filter(|o| o.kind != CriticalKind::Extra);
     let h_min_m = crit.clone().map(|o| o.h_p_m).fold(f64::INFINITY, f64::min);
     let h_max_m = crit.map(|o| o.h_p_m).fold(f64::NEG_INFINITY, f64::max);
+    stats.simplification = simplification;
+    stats.h_p_interp_error_m = interpolation_error_m(&grid.points, &h, &orientations);
     (
         OrientationSet {
             orientations,
@@ -419,6 +482,26 @@ fn search(
         },
         stats,
     )
+}
+
+/// Largest |h(p) − Σ w_i h_p(r_i)| over the points `p` (heights `h`), with
+/// the spherical Delaunay weights of the orientation set; NaN if the set
+/// cannot be triangulated.
+fn interpolation_error_m(points: &[Vector3<f64>], h: &[f64], set: &[SupportOrientation]) -> f64 {
+    let r: Vec<Vector3<f64>> = set.iter().map(|o| o.r_body).collect();
+    let Ok(tri) = crate::orient::SphericalTriangulation::new(&r) else {
+        return f64::NAN;
+    };
+    let mut hint = 0usize;
+    points
+        .iter()
+        .zip(h)
+        .map(|(p, &hp)| {
+            let w = tri.weights(p, &mut hint);
+            let hi: f64 = w.iter().map(|&(i, wi)| wi * set[i].h_p_m).sum();
+            (hp - hi).abs()
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Sign of r with its largest-magnitude component positive (a canonical
@@ -655,8 +738,31 @@ fn enumerate_near(
             best = Some((ang, r));
         }
     };
-    let in_t = |i: usize| t.contains(&i);
-    let in_b = |i: usize| b.contains(&i);
+    let in_t = |i: usize| t.binary_search(&i).is_ok();
+    let in_b = |i: usize| b.binary_search(&i).is_ok();
+    // Hull edges with both ends in a cap, and faces with all corners in it.
+    let cap_edges = |set: &[usize], inside: &dyn Fn(usize) -> bool| -> Vec<[usize; 2]> {
+        let mut e = Vec::new();
+        for &a in set {
+            for &bb in hull.neighbours(a) {
+                if a < bb && inside(bb) {
+                    e.push([a, bb]);
+                }
+            }
+        }
+        e.sort_unstable();
+        e
+    };
+    let cap_faces = |set: &[usize], inside: &dyn Fn(usize) -> bool| -> Vec<usize> {
+        let mut f: Vec<usize> = set
+            .iter()
+            .flat_map(|&a| hull.faces_of(a).iter().copied())
+            .filter(|&k| hull.faces[k].iter().all(|&i| inside(i)))
+            .collect();
+        f.sort_unstable();
+        f.dedup();
+        f
+    };
     let pts = &hull.points;
     match kind {
         CriticalKind::Max => {
@@ -667,7 +773,11 @@ fn enumerate_near(
             }
         }
         CriticalKind::Saddle => {
-            for e in hull.edges.iter() {
+            let mut edges = cap_edges(&t, &in_t);
+            edges.extend(cap_edges(&b, &in_b));
+            edges.sort_unstable();
+            edges.dedup();
+            for e in &edges {
                 let (p0, d) = (pts[e[0]], pts[e[1]] - pts[e[0]]);
                 let foot = |w: &Vector3<f64>| p0 + d * ((w - p0).dot(&d) / d.dot(&d));
                 if in_t(e[0]) && in_t(e[1]) {
@@ -683,7 +793,12 @@ fn enumerate_near(
             }
         }
         CriticalKind::Min => {
-            for (f, n) in hull.faces.iter().zip(&hull.normals) {
+            let mut faces = cap_faces(&t, &in_t);
+            faces.extend(cap_faces(&b, &in_b));
+            faces.sort_unstable();
+            faces.dedup();
+            for &k in &faces {
+                let (f, n) = (&hull.faces[k], &hull.normals[k]);
                 if f.iter().all(|&i| in_t(i)) {
                     consider(*n);
                 }
@@ -691,16 +806,8 @@ fn enumerate_near(
                     consider(-n);
                 }
             }
-            let te: Vec<&[usize; 2]> = hull
-                .edges
-                .iter()
-                .filter(|e| in_t(e[0]) && in_t(e[1]))
-                .collect();
-            let be: Vec<&[usize; 2]> = hull
-                .edges
-                .iter()
-                .filter(|e| in_b(e[0]) && in_b(e[1]))
-                .collect();
+            let te = cap_edges(&t, &in_t);
+            let be = cap_edges(&b, &in_b);
             for e1 in &te {
                 let d1 = pts[e1[1]] - pts[e1[0]];
                 for e2 in &be {
@@ -718,20 +825,15 @@ fn enumerate_near(
     best.map(|(_, r)| r)
 }
 
-/// Hull vertices within `delta` of the top (max v·r) and bottom (min v·r).
+/// Hull vertices within `delta` of the top (max v·r) and bottom (min v·r),
+/// each sorted by index: two caps found by graph search
+/// ([`ConvexSupport::cap`]), so the cost follows the cap size.
 fn active_sets(hull: &ConvexSupport, r: &Vector3<f64>, delta: f64) -> (Vec<usize>, Vec<usize>) {
-    let (lo, hi) = hull.extent_brute(r);
-    let mut t = Vec::new();
-    let mut b = Vec::new();
-    for (i, p) in hull.points.iter().enumerate() {
-        let d = p.dot(r);
-        if d >= hi - delta {
-            t.push(i);
-        }
-        if d <= lo + delta {
-            b.push(i);
-        }
-    }
+    let (mut h0, mut h1) = (0usize, 0usize);
+    let (mut t, _) = hull.cap(r, delta, &mut h0);
+    let (mut b, _) = hull.cap(&(-r), delta, &mut h1);
+    t.sort_unstable();
+    b.sort_unstable();
     (t, b)
 }
 
@@ -875,4 +977,332 @@ pub fn exhaustive_critical_points(hull: &ConvexSupport) -> Vec<(Vector3<f64>, Cr
         }
     }
     out
+}
+
+/// Threshold of the persistence simplification ([`SupportOptions::persistence`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Persistence {
+    /// The default rule: no threshold for hulls small enough for the exact
+    /// enumeration ([`Persistence::AUTO_EXACT_MAX_VERTICES`]: a designed
+    /// polytope whose every critical point is a contact configuration of
+    /// its few vertices), 0.5 % of max h_p for larger hulls (scans and
+    /// finely meshed grains, whose facets and noise make critical pairs of
+    /// smaller persistence).
+    Auto,
+    /// Absolute threshold, m.
+    Metres(f64),
+    /// Fraction of the largest particle height max h_p (0.01 = 1 %).
+    FractionOfHeight(f64),
+}
+
+impl Persistence {
+    /// The default, [`Persistence::Auto`]. The example particle keeps its
+    /// exact 25 pairs under it (its smallest grid pair has a persistence of
+    /// 0.14 µm, 0.003 % of max h_p: any fixed threshold that keeps it would
+    /// leave the facet and noise pairs of scans to the budget alone).
+    pub const DEFAULT: Persistence = Persistence::Auto;
+    /// Hulls with at most this many vertices get no threshold under
+    /// [`Persistence::Auto`] (the default exact-enumeration limit).
+    pub const AUTO_EXACT_MAX_VERTICES: usize = 300;
+    /// Threshold of [`Persistence::Auto`] for large hulls, fraction of max h_p.
+    pub const AUTO_FRACTION: f64 = 5e-3;
+
+    /// The threshold in metres for a particle of largest height `h_max_m`
+    /// whose hull is (`small_hull`) or is not in the exact-enumeration range.
+    pub fn metres(self, h_max_m: f64, small_hull: bool) -> f64 {
+        match self {
+            Persistence::Auto if small_hull => 0.0,
+            Persistence::Auto => Self::AUTO_FRACTION * h_max_m,
+            Persistence::Metres(m) => m,
+            Persistence::FractionOfHeight(f) => f * h_max_m,
+        }
+    }
+
+    /// Parses "auto", "0.5%" (of max h_p), "20um" / "20µm", "0.02mm" or "2e-5m".
+    pub fn parse(s: &str) -> Result<Persistence, String> {
+        let t = s.trim();
+        if t == "auto" {
+            return Ok(Persistence::Auto);
+        }
+        let (num, scale, rel) = if let Some(v) = t.strip_suffix('%') {
+            (v, 1e-2, true)
+        } else if let Some(v) = t.strip_suffix("um").or_else(|| t.strip_suffix("µm")) {
+            (v, 1e-6, false)
+        } else if let Some(v) = t.strip_suffix("mm") {
+            (v, 1e-3, false)
+        } else if let Some(v) = t.strip_suffix('m') {
+            (v, 1.0, false)
+        } else {
+            return Err(format!(
+                "persistence threshold {s:?}: give \"auto\" or a value with a unit, e.g. \
+                 \"0.5%\" (of the largest particle height), \"5um\", \"0.005mm\" or \"5e-6m\""
+            ));
+        };
+        let v: f64 = num
+            .trim()
+            .parse()
+            .map_err(|_| format!("persistence threshold {s:?}: {num:?} is not a number"))?;
+        let range = if rel {
+            crate::ranges::PERSISTENCE_PERCENT
+        } else {
+            crate::ranges::PERSISTENCE_M
+        };
+        let check = if rel { v } else { v * scale };
+        if !range.contains(check) {
+            return Err(format!(
+                "persistence threshold {s:?} is outside the allowed range {range}"
+            ));
+        }
+        Ok(if rel {
+            Persistence::FractionOfHeight(v * scale)
+        } else {
+            Persistence::Metres(v * scale)
+        })
+    }
+}
+
+impl std::fmt::Display for Persistence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Persistence::Auto => write!(f, "auto"),
+            Persistence::Metres(m) => write!(f, "{}um", m * 1e6),
+            Persistence::FractionOfHeight(x) => write!(f, "{}%", x * 100.0),
+        }
+    }
+}
+
+/// One critical pair cancelled by the persistence simplification: an
+/// extremum and the saddle where its basin (minimum) or peak (maximum)
+/// merges with an older one.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CancelledPair {
+    /// Kind of the extremum (max or min).
+    pub kind: CriticalKind,
+    /// Sample direction of the extremum (one member of its antipodal pair).
+    pub extremum_r: Vector3<f64>,
+    /// Sample direction of the saddle.
+    pub saddle_r: Vector3<f64>,
+    /// |h_p(extremum) − h_p(saddle)|, m.
+    pub persistence_m: f64,
+}
+
+/// What the persistence simplification did (see the module docs).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Simplification {
+    /// Requested threshold, m.
+    pub threshold_m: f64,
+    /// Effective threshold, m: the requested one, or larger when the
+    /// orientation budget forced more cancellations (every cancelled pair
+    /// has persistence ≤ this).
+    pub effective_threshold_m: f64,
+    /// Orientation budget (antipodal pairs of critical points).
+    pub max_pairs: usize,
+    /// Whether the budget (not the threshold) set the effective threshold.
+    pub budget_bound: bool,
+    /// Critical antipodal pairs (max, min, saddle) on the sample grid before.
+    pub before: [usize; 3],
+    /// The same after simplification.
+    pub after: [usize; 3],
+    /// The cancelled pairs, by increasing persistence.
+    pub cancelled: Vec<CancelledPair>,
+    /// Largest persistence cancelled, m: the sup-norm distance of the
+    /// simplified height function from h_p is at most this.
+    pub largest_cancelled_m: f64,
+    /// Smallest persistence kept, m (infinite if none was paired).
+    pub smallest_kept_m: f64,
+}
+
+/// A persistence pair on the antipodal quotient of the sample grid: an
+/// extremum class and the saddle class that kills it.
+#[derive(Debug, Clone, Copy)]
+struct QPair {
+    kind: CriticalKind,
+    extremum: usize,
+    saddle: usize,
+    persistence: f64,
+}
+
+/// Persistence pairs of the sampled h_p on the projective plane (the grid
+/// modulo r ~ −r; class k holds samples 2k and 2k + 1): union–find over the
+/// sublevel sets in the order (h, k) pairs every minimum but the oldest
+/// with the saddle where its component merges into an older one (elder
+/// rule), and the same over the superlevel sets pairs the maxima. On the
+/// projective plane #max − #saddle + #min = 1 per class, so one saddle
+/// unit stays unpaired besides the global minimum and maximum.
+fn quotient_persistence_pairs(grid: &SphereGrid, h: &[f64]) -> Vec<QPair> {
+    let m = grid.points.len() / 2;
+    let hq: Vec<f64> = (0..m).map(|k| h[2 * k]).collect();
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&a, &b| hq[a].total_cmp(&hq[b]).then(a.cmp(&b)));
+    let mut rank = vec![0usize; m];
+    for (r, &k) in order.iter().enumerate() {
+        rank[k] = r;
+    }
+    fn find(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    let mut pairs = Vec::new();
+    for ascending in [true, false] {
+        let mut parent: Vec<usize> = (0..m).collect();
+        // birth[root]: the class where the component was born.
+        let birth: Vec<usize> = (0..m).collect();
+        let mut done = vec![false; m];
+        let seq: Box<dyn Iterator<Item = &usize>> = if ascending {
+            Box::new(order.iter())
+        } else {
+            Box::new(order.iter().rev())
+        };
+        // "older" = born more extreme: lower rank ascending, higher descending.
+        let older = |a: usize, b: usize| {
+            if ascending {
+                rank[a] < rank[b]
+            } else {
+                rank[a] > rank[b]
+            }
+        };
+        for &v in seq {
+            let mut roots: Vec<usize> = Vec::new();
+            for &j in grid.ring(2 * v) {
+                let u = j >> 1;
+                if done[u] {
+                    let r = find(&mut parent, u);
+                    if !roots.contains(&r) {
+                        roots.push(r);
+                    }
+                }
+            }
+            done[v] = true;
+            if roots.is_empty() {
+                continue;
+            }
+            let mut keep = roots[0];
+            for &r in &roots[1..] {
+                if older(birth[r], birth[keep]) {
+                    keep = r;
+                }
+            }
+            for &r in &roots {
+                if r != keep {
+                    let e = birth[r];
+                    pairs.push(QPair {
+                        kind: if ascending {
+                            CriticalKind::Min
+                        } else {
+                            CriticalKind::Max
+                        },
+                        extremum: e,
+                        saddle: v,
+                        persistence: (hq[v] - hq[e]).abs(),
+                    });
+                    parent[r] = keep;
+                }
+            }
+            parent[v] = keep;
+        }
+    }
+    pairs.sort_by(|a, b| a.persistence.total_cmp(&b.persistence));
+    pairs
+}
+
+/// Cancels the persistence pairs below `threshold_m`, then more (in order of
+/// persistence) while more than `max_pairs` critical classes remain.
+/// `detections` are the grid detections (sample, kind, multiplicity) of both
+/// members of each antipodal pair; returns the surviving ones (saddle
+/// multiplicities reduced by their cancelled units) and the report.
+fn simplify(
+    grid: &SphereGrid,
+    h: &[f64],
+    detections: Vec<(usize, CriticalKind, usize)>,
+    threshold_m: f64,
+    max_pairs: usize,
+) -> (Vec<(usize, CriticalKind, usize)>, Simplification) {
+    use std::collections::HashMap;
+    let mut units: HashMap<(usize, CriticalKind), usize> = HashMap::new();
+    for &(i, kind, mult) in &detections {
+        if i % 2 == 0 {
+            units.insert((i >> 1, kind), mult);
+        }
+    }
+    let count = |u: &HashMap<(usize, CriticalKind), usize>| {
+        let mut c = [0usize; 3];
+        for (&(_, k), &n) in u {
+            if n > 0 {
+                c[match k {
+                    CriticalKind::Max => 0,
+                    CriticalKind::Min => 1,
+                    _ => 2,
+                }] += 1;
+            }
+        }
+        c
+    };
+    let before = count(&units);
+    let mut live = before.iter().sum::<usize>();
+    let pairs = quotient_persistence_pairs(grid, h);
+    let mut cancelled = Vec::new();
+    let mut effective = threshold_m;
+    let mut budget_bound = false;
+    let mut smallest_kept = f64::INFINITY;
+    for p in &pairs {
+        let over_budget = live > max_pairs;
+        if p.persistence >= threshold_m && !over_budget {
+            smallest_kept = p.persistence;
+            break;
+        }
+        let (Some(&ne), Some(&ns)) = (
+            units.get(&(p.extremum, p.kind)),
+            units.get(&(p.saddle, CriticalKind::Saddle)),
+        ) else {
+            continue;
+        };
+        if ne == 0 || ns == 0 {
+            continue;
+        }
+        if p.persistence >= threshold_m {
+            budget_bound = true;
+            effective = p.persistence;
+        }
+        units.insert((p.extremum, p.kind), 0);
+        live -= 1;
+        units.insert((p.saddle, CriticalKind::Saddle), ns - 1);
+        if ns == 1 {
+            live -= 1;
+        }
+        cancelled.push(CancelledPair {
+            kind: p.kind,
+            extremum_r: grid.points[2 * p.extremum],
+            saddle_r: grid.points[2 * p.saddle],
+            persistence_m: p.persistence,
+        });
+    }
+    let after = count(&units);
+    let kept = detections
+        .into_iter()
+        .filter_map(|(i, kind, _)| {
+            let n = units.get(&(i >> 1, kind)).copied().unwrap_or(0);
+            (n > 0).then_some((i, kind, n))
+        })
+        .collect();
+    let largest = cancelled
+        .iter()
+        .map(|c| c.persistence_m)
+        .fold(0.0, f64::max);
+    (
+        kept,
+        Simplification {
+            threshold_m,
+            effective_threshold_m: if budget_bound { effective } else { threshold_m },
+            max_pairs,
+            budget_bound,
+            before,
+            after,
+            cancelled,
+            largest_cancelled_m: largest,
+            smallest_kept_m: smallest_kept,
+        },
+    )
 }
