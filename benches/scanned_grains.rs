@@ -5,7 +5,9 @@
 //! (with persistence simplification), and `fe-prepare` planning up to the
 //! written manifest (FreeFEM decks, no FE run).
 //! Prints one table; run `cargo bench --bench scanned_grains` (add sizes in
-//! triangles as arguments to run a subset, e.g. `-- 10000 100000`).
+//! triangles as arguments to run a subset, e.g. `-- 10000 100000`;
+//! `TRIBO_BENCH_SHAPES=sphere,rock` picks shapes and
+//! `TRIBO_BENCH_WRITE_STL=DIR` also writes each mesh there as binary STL).
 
 use nalgebra::Vector3;
 use std::path::Path;
@@ -138,6 +140,10 @@ fn main() {
             let (v, t) = geodesic_star_mesh(freq, shape(kind));
             let n_tri = t.len();
             let bytes = stl_binary_bytes("bench", &v, &t);
+            if let Ok(dir) = std::env::var("TRIBO_BENCH_WRITE_STL") {
+                let f = Path::new(&dir).join(format!("{kind}-{n_tri}.stl"));
+                std::fs::write(&f, &bytes).expect("writing the STL");
+            }
             drop((v, t));
             let path = Path::new("grain.stl");
             let ((p, _warn), s_load) =
