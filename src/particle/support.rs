@@ -12,9 +12,17 @@
 //!    neighbour ⇒ minimum, no higher ⇒ maximum, 2m ≥ 4 sign changes of
 //!    h − h(centre) around the ring ⇒ saddle of multiplicity m − 1. The
 //!    discrete counts satisfy #max − #saddle + #min = 2 exactly.
-//! 3. **Refinement**, exact per configuration: zoom on a local grid around the
+//! 3. **Persistence simplification** on the grid modulo r ~ −r (a
+//!    projective plane): union–find over sub- and superlevel sets pairs
+//!    every extremum but the global ones with a saddle (elder rule); pairs
+//!    of persistence |Δh| below [`SupportOptions::persistence`] are
+//!    cancelled, then more in order of persistence while more than
+//!    [`SupportOptions::max_pairs`] antipodal pairs remain
+//!    ([`Simplification`] reports it; docs/validation/scanned-grains.md).
+//! 4. **Refinement**, exact per configuration: zoom on a local grid around the
 //!    detection until few hull vertices are nearly active on either side,
-//!    then enumerate the configurations of those vertices — vertex–vertex
+//!    then enumerate the configurations of those vertices (active sets are
+//!    caps found by graph search, [`ConvexSupport::cap`]) — vertex–vertex
 //!    (r ∥ a − b: maxima), edge–vertex, vertex–edge and parallel edges (r
 //!    along the common perpendicular: saddles), face–vertex and edge–edge
 //!    (r the face normal or e1 × e2: minima) — and keep the nearest candidate
@@ -22,7 +30,7 @@
 //!    D that supports r (the projections of the top and bottom support faces
 //!    onto the plane ⊥ r overlap), and that face has dimension 0 (maximum),
 //!    1 (saddle) or 2 (minimum).
-//! 4. **De-duplication** (angle < 1e-7 rad), optional merging of clusters of
+//! 5. **De-duplication** (angle < 1e-7 rad), optional merging of clusters of
 //!    detections closer than [`SupportOptions::merge_angle_rad`] (their
 //!    Morse indices add), **antipodal closure** (r and −r listed together),
 //!    and `extra_pairs` well-spread extra pairs (farthest point from the set).
