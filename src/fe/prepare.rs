@@ -35,7 +35,7 @@ use crate::fe::manifest::{
 };
 pub use crate::fe::run::backend_by_name;
 use crate::fe::sphere::sphere_height_field;
-use crate::particle::support::{support_orientations, OrientationSet};
+use crate::particle::support::{support_orientations_with, OrientationSet, SupportOptions};
 use crate::particle::Particle;
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -109,6 +109,9 @@ pub struct PrepareOptions {
     pub force_target_n: f64,
     /// Kinematics of every job (finite strain needs a backend that has it).
     pub kinematics: Kinematics,
+    /// Support-orientation search: persistence threshold and orientation
+    /// budget (docs/model.md §1.1).
+    pub support: SupportOptions,
 }
 
 impl PrepareOptions {
@@ -120,6 +123,7 @@ impl PrepareOptions {
             out_dir: PathBuf::from("."),
             force_target_n: FORCE_TARGET_N,
             kinematics: Kinematics::Small,
+            support: SupportOptions::default(),
         }
     }
 }
@@ -468,7 +472,7 @@ pub fn prepare(
     backend: &dyn Backend,
     opts: &PrepareOptions,
 ) -> Result<PrepareSummary, FeError> {
-    let set = support_orientations(particle, opts.extra_pairs);
+    let set = support_orientations_with(particle, opts.extra_pairs, &opts.support).0;
     prepare_with_set(particle, &set, backend, opts)
 }
 
