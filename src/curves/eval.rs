@@ -27,6 +27,16 @@
 //!   and the base height. `h*` is evaluated lazily at the grid points that a
 //!   binary search touches (three loads per point), so nothing is copied.
 //!
+//! Grain size by similarity (docs/model.md §5.2): an [`Interpolant`] carries
+//! a length scale s (1 = the library's particle). Elasticity and
+//! rate-independent plasticity have no length scale, so the grain scaled by
+//! s has `h_s(F) = s·h₁(F/s²)`, `Δz2_s(F) = s·Δz2₁(F/s²)` and
+//! `F_load,s(h) = s²·F_load,1(h/s)` ([`similarity_scaling_eq52`]); in
+//! exact-height mode the hull height scales with the grain (s·h_p(r)).
+//! [`ScaledTable`] is a table seen at one scale. At s = 1 every operation
+//! is a multiplication or division by 1, so results are bit-identical to
+//! the unscaled evaluation.
+//!
 //! Between grid points every curve is linear in F (and so is h*, hence its
 //! inverse is linear in h). Beyond the last grid point the curve is extended
 //! along its last segment; every such evaluation is flagged
@@ -127,16 +137,29 @@ pub struct CurveTable {
     exact: Option<ExactHull>,
 }
 
-/// What one query orientation needs for evaluation: its weights and the
+/// What one query orientation needs for evaluation: its weights, the
 /// base height of the module docs (0 in paper mode, h_p(r) in exact-height
-/// mode). Plain data (`Copy`), so a particle can keep it while its
-/// orientation does not change.
+/// mode) and the grain's length scale. Plain data (`Copy`), so a particle
+/// can keep it while its orientation does not change.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Interpolant {
     /// Weights g_i.
     pub w: Weights,
-    /// Base height, m.
+    /// Base height at the library's scale (s = 1), m.
     pub base_m: f64,
+    /// Length scale s of the grain against the library's particle
+    /// (docs/model.md §5.2; 1 = the library's particle, > 0).
+    pub scale: f64,
+}
+
+/// The similarity law of docs/model.md §5.2 for a grain scaled by `scale`
+/// (s): the library-scale force `F₁ = F/s²` that corresponds to force
+/// `force_n` of the scaled grain, and the factor s that turns a
+/// library-scale length (h, Δz) into the scaled grain's. So
+/// `h_s(F) = s·h₁(F/s²)` and `F_s(δ) = s²·F₁(δ/s)`.
+#[inline]
+pub fn similarity_scaling_eq52(force_n: f64, scale: f64) -> (f64, f64) {
+    (force_n / (scale * scale), scale)
 }
 /// Force of an interpolated curve at a gap height.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -326,7 +349,17 @@ impl CurveTable {
         Interpolant {
             w,
             base_m: self.hull_height_m(r_body, &w).unwrap_or(0.0),
+            scale: 1.0,
         }
+    }
+
+    /// This table seen at grain length scale `scale` (docs/model.md §5.2).
+    /// `scale` must be finite and > 0 (the scene validates sizes before
+    /// any run; see [`crate::particle::size`]).
+    #[inline]
+    pub fn scaled(&self, scale: f64) -> ScaledTable<'_> {
+        debug_assert!(scale.is_finite() && scale > 0.0, "scale {scale}");
+        ScaledTable { table: self, scale }
     }
 
     /// The curve of support orientation `i` (weight 1 there), as the modes
@@ -335,7 +368,11 @@ impl CurveTable {
     pub fn support_curve(&self, i: usize) -> InterpolatedCurve<'_> {
         let w = [(i, 1.0), (i, 0.0), (i, 0.0)];
         let base_m = self.hull_height_m(&self.r_body[i], &w).unwrap_or(0.0);
-        self.curve(Interpolant { w, base_m })
+        self.curve(Interpolant {
+            w,
+            base_m,
+            scale: 1.0,
+        })
     }
 
     /// The interpolated curve of an interpolant.
@@ -345,6 +382,7 @@ impl CurveTable {
             table: self,
             w: ip.w,
             base_m: ip.base_m,
+            scale: ip.scale,
         }
     }
 
@@ -354,13 +392,69 @@ impl CurveTable {
     }
 }
 
-/// The interpolated curve of one query orientation (docs/model.md §1.4, §5.1);
-/// borrowed, copyable, allocation-free.
+/// A [`CurveTable`] seen at one grain length scale s (docs/model.md §5.2):
+/// every interpolant it gives carries s, every height it reports is s times
+/// the library's. Borrowed and `Copy`.
+#[derive(Debug, Clone, Copy)]
+pub struct ScaledTable<'a> {
+    table: &'a CurveTable,
+    scale: f64,
+}
+
+impl<'a> ScaledTable<'a> {
+    /// The underlying (library-scale) table.
+    pub fn table(&self) -> &'a CurveTable {
+        self.table
+    }
+
+    /// The length scale s.
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// The force grid of the scaled grain, N: s²·F_j (where the library's
+    /// curves end for this size).
+    pub fn force_grid_n(&self) -> Vec<f64> {
+        let s2 = self.scale * self.scale;
+        self.table.force_grid_n.iter().map(|f| f * s2).collect()
+    }
+
+    /// Smallest zero-force height of the scaled grain, m (s · the table's).
+    pub fn min_h0_m(&self) -> f64 {
+        self.scale * self.table.min_h0_m()
+    }
+
+    /// Largest zero-force height of the scaled grain, m (s · the table's).
+    pub fn max_h0_m(&self) -> f64 {
+        self.scale * self.table.max_h0_m()
+    }
+
+    /// The interpolant of body-frame orientation `r_body` at this scale
+    /// (as [`CurveTable::interpolant`]).
+    #[inline]
+    pub fn interpolant(&self, r_body: &Vector3<f64>, facet_hint: &mut usize) -> Interpolant {
+        Interpolant {
+            scale: self.scale,
+            ..self.table.interpolant(r_body, facet_hint)
+        }
+    }
+
+    /// The curve of orientation `r_body` at this scale.
+    #[inline]
+    pub fn curve_at(&self, r_body: &Vector3<f64>, facet_hint: &mut usize) -> InterpolatedCurve<'a> {
+        self.table.curve(self.interpolant(r_body, facet_hint))
+    }
+}
+
+/// The interpolated curve of one query orientation (docs/model.md §1.4, §5.1),
+/// at the interpolant's grain scale (§5.2); borrowed, copyable,
+/// allocation-free.
 #[derive(Debug, Clone, Copy)]
 pub struct InterpolatedCurve<'a> {
     table: &'a CurveTable,
     w: Weights,
     base_m: f64,
+    scale: f64,
 }
 
 impl InterpolatedCurve<'_> {
@@ -374,10 +468,16 @@ impl InterpolatedCurve<'_> {
         Interpolant {
             w: self.w,
             base_m: self.base_m,
+            scale: self.scale,
         }
     }
 
-    /// h* at grid point j, m.
+    /// The grain's length scale s (docs/model.md §5.2).
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// h* at grid point j, m (library scale).
     #[inline]
     fn h_grid(&self, j: usize) -> f64 {
         let h = &self.table.shape_m;
@@ -385,7 +485,7 @@ impl InterpolatedCurve<'_> {
         self.base_m + (ga * h[a][j] + gb * h[b][j] + gc * h[c][j])
     }
 
-    /// Δz2* at grid point j, m.
+    /// Δz2* at grid point j, m (library scale).
     #[inline]
     fn dz2_grid(&self, j: usize) -> f64 {
         let d = &self.table.dz2_m;
@@ -395,9 +495,15 @@ impl InterpolatedCurve<'_> {
 
     /// Zero-force height `h*(0)`, m: the contact threshold, and "the
     /// particle's height" of docs/model.md §2.3 (inlet restraint, motion type,
-    /// contact onset). Exactly h_p(r) in exact-height mode.
+    /// contact onset). Exactly s·h_p(r) in exact-height mode.
     #[inline]
     pub fn h0_m(&self) -> f64 {
+        self.scale * self.h0_unit_m()
+    }
+
+    /// h*(0) at the library's scale, m.
+    #[inline]
+    fn h0_unit_m(&self) -> f64 {
         let h0 = &self.table.shape0_m;
         let [(a, ga), (b, gb), (c, gc)] = self.w;
         self.base_m + (ga * h0[a] + gb * h0[b] + gc * h0[c])
@@ -418,17 +524,20 @@ impl InterpolatedCurve<'_> {
     }
 
     /// `h*(F)`, m, for F ≥ 0 (linear in F between grid points; extended
-    /// along the last segment beyond the grid, flagged by the bool).
+    /// along the last segment beyond the grid, flagged by the bool); at
+    /// scale s: `s·h*₁(F/s²)` ([`similarity_scaling_eq52`]).
     pub fn h_star_m(&self, force_n: f64) -> (f64, bool) {
         let f = &self.table.force_grid_n;
-        let (j, extra) = self.force_segment(force_n.max(0.0));
+        let (f1, len) = similarity_scaling_eq52(force_n.max(0.0), self.scale);
+        let (j, extra) = self.force_segment(f1);
         let (h_a, h_b) = (self.h_grid(j), self.h_grid(j + 1));
-        let s = (force_n.max(0.0) - f[j]) / (f[j + 1] - f[j]);
-        (h_a + s * (h_b - h_a), extra)
+        let s = (f1 - f[j]) / (f[j + 1] - f[j]);
+        (len * (h_a + s * (h_b - h_a)), extra)
     }
 
     /// `Δz2*(F)`, m: the steel indentation depth at force F (linear in F
-    /// between grid points; the extension beyond the grid is flagged).
+    /// between grid points; the extension beyond the grid is flagged); at
+    /// scale s: `s·Δz2*₁(F/s²)`.
     pub fn dz2_m(&self, force_n: f64) -> DepthAtForce {
         if force_n <= 0.0 {
             return DepthAtForce {
@@ -437,11 +546,12 @@ impl InterpolatedCurve<'_> {
             };
         }
         let f = &self.table.force_grid_n;
-        let (j, extrapolated) = self.force_segment(force_n);
+        let (f1, len) = similarity_scaling_eq52(force_n, self.scale);
+        let (j, extrapolated) = self.force_segment(f1);
         let (a, b) = (self.dz2_grid(j), self.dz2_grid(j + 1));
-        let s = (force_n - f[j]) / (f[j + 1] - f[j]);
+        let s = (f1 - f[j]) / (f[j + 1] - f[j]);
         DepthAtForce {
-            dz2_m: a + s * (b - a),
+            dz2_m: len * (a + s * (b - a)),
             extrapolated,
         }
     }
@@ -450,12 +560,15 @@ impl InterpolatedCurve<'_> {
     /// Binary search on the (lazily weighted) decreasing array h*(F_j);
     /// `segment_hint` is the segment found last time for this particle
     /// (checked first, updated). Beyond the last grid point the last
-    /// segment is extended and the result is flagged.
+    /// segment is extended and the result is flagged. At scale s:
+    /// `s²·F_load,1(h/s)`, slope `s·F'_load,1(h/s)`.
     #[inline]
     pub fn force_load_n(&self, gap_m: f64, segment_hint: &mut usize) -> ForceAtGap {
+        let s_len = self.scale;
+        let gap_m = gap_m / s_len;
         let f = &self.table.force_grid_n;
         let n = f.len();
-        let h0 = self.h0_m();
+        let h0 = self.h0_unit_m();
         if !(gap_m < h0) {
             return ForceAtGap {
                 force_n: 0.0,
@@ -491,8 +604,8 @@ impl InterpolatedCurve<'_> {
         let slope = (f[j + 1] - f[j]) / (hb - ha); // N/m, < 0
         let force_n = f[j] + slope * (gap_m - ha);
         ForceAtGap {
-            force_n,
-            dforce_dgap_n_per_m: slope,
+            force_n: s_len * s_len * force_n,
+            dforce_dgap_n_per_m: s_len * slope,
             extrapolated: gap_m < hb,
         }
     }

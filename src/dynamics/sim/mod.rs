@@ -307,6 +307,7 @@ pub fn simulate_with(
             ip: Interpolant {
                 w: [(0, 1.0), (0, 0.0), (0, 0.0)],
                 base_m: 0.0,
+                scale: 1.0,
             },
             h0_m: 0.0,
             next_kind: PosEvent::None,
