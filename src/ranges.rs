@@ -120,6 +120,26 @@ const fn closed(key: &'static str, lo: f64, hi: f64, unit: &'static str) -> Rang
     }
 }
 
+/// Allowed grain sizes (equivalent-volume diameter), m: 0.1 µm to 50 mm.
+pub const GRAIN_SIZE_M: Range = Range {
+    key: "d50_m",
+    lo: 1e-7,
+    lo_inclusive: true,
+    hi: 0.05,
+    hi_inclusive: true,
+    unit: "m",
+};
+
+/// Allowed σ of ln d (log-normal and grit distributions): > 0, ≤ 2.
+pub const SIZE_SIGMA: Range = Range {
+    key: "sigma",
+    lo: 0.0,
+    lo_inclusive: false,
+    hi: 2.0,
+    hi_inclusive: true,
+    unit: "",
+};
+
 /// Number of particles n_p.
 pub const N_PARTICLES: Range = closed("n_particles", 1.0, 10_000.0, "");
 /// Disc velocity under the specimen centre v_T.

@@ -65,7 +65,10 @@ pub mod sim;
 pub mod tribometer;
 
 pub use config::{Effects, InitialParticle, SimConfig};
-pub use sim::{simulate, simulate_with, SimResult};
+pub use sim::{
+    assign_kinds, simulate, simulate_mixture, simulate_with, KindResult, MixtureResult,
+    ParticleKind, SimResult,
+};
 
 /// Errors of the dynamics stage.
 #[derive(Debug, thiserror::Error)]

@@ -20,6 +20,33 @@ pub const HISTORY_COLUMNS: [&str; 20] = [
     "R20", "R21", "R22", "lambda", "f_n", "f_load_n", "dz2_m",
 ];
 
+/// Extra columns of `particles.npy` in a run with several kinds or a size
+/// distribution (after [`HISTORY_COLUMNS`]): the kind index and the grain
+/// scale s against the kind's library particle (docs/model.md §5.2, §5.3).
+pub const MIXTURE_HISTORY_COLUMNS: [&str; 2] = ["kind", "scale"];
+
+/// Per-kind part of `summary.json` (docs/model.md §5.3), over the
+/// statistics window.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct KindSummary {
+    /// Kind name.
+    pub name: String,
+    /// Number fraction asked for.
+    pub fraction: f64,
+    /// Particles of this kind (fraction actually used: n / n_p).
+    pub n_particles: usize,
+    /// Size distribution (`single`, `lognormal`, `table`).
+    pub size_distribution: String,
+    /// Equivalent-volume diameter of the kind's library particle, m.
+    pub reference_size_m: f64,
+    /// Statistics of the drawn sizes (initial and re-entry), m.
+    pub drawn_sizes: crate::particle::size::SizeStats,
+    /// Time-mean of this kind's Σ F_k, N.
+    pub mean_fn_n: f64,
+    /// Its share of the time-mean total F_N (the shares sum to 1).
+    pub fn_share: f64,
+}
+
 /// Statistics of one quantity over the uniformly spaced output times.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Stats {
@@ -204,6 +231,9 @@ pub struct Summary {
     pub momentum_check_window: MomentumCheck,
     /// Counters (steps, events, redraws, extrapolations).
     pub counters: Counters,
+    /// Per kind (only in a run with several kinds or a size distribution).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kinds: Option<Vec<KindSummary>>,
     /// Inputs and versions.
     pub provenance: RunProvenance,
     /// Wall time of the simulation, s. Not part of `summary.json` (which
@@ -224,7 +254,33 @@ pub fn summary(result: &SimResult, provenance: RunProvenance) -> Summary {
     let n_loaded_mean =
         ts.n_loaded[i0..].iter().map(|&x| x as f64).sum::<f64>() / (ts.t_s.len() - i0) as f64;
     let fg = result.config.f_g_n;
+    let kinds = result.mixture.as_ref().map(|m| {
+        let means: Vec<f64> = m
+            .fn_by_kind_n
+            .iter()
+            .map(|f| {
+                let w = &f[i0.min(f.len())..];
+                w.iter().sum::<f64>() / w.len().max(1) as f64
+            })
+            .collect();
+        let total: f64 = means.iter().sum();
+        m.kinds
+            .iter()
+            .zip(&means)
+            .map(|(k, &mean)| KindSummary {
+                name: k.name.clone(),
+                fraction: k.fraction,
+                n_particles: k.n_particles,
+                size_distribution: k.size_distribution.clone(),
+                reference_size_m: k.reference_size_m,
+                drawn_sizes: k.drawn_sizes,
+                mean_fn_n: mean,
+                fn_share: if total > 0.0 { mean / total } else { 0.0 },
+            })
+            .collect()
+    });
     Summary {
+        kinds,
         format: "tribo-dynamics-summary/1".into(),
         config: result.config.clone(),
         stats_t_start_s: ts.t_s[i0],
@@ -321,19 +377,36 @@ pub fn write_selected_outputs(
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let ts = &result.timeseries;
     let mut csv = String::with_capacity(ts.t_s.len() * 80);
-    csv.push_str("t_s,h0_m,h0dot_m_per_s,fn_n,n_loaded\n");
+    csv.push_str("t_s,h0_m,h0dot_m_per_s,fn_n,n_loaded");
+    if let Some(m) = &result.mixture {
+        for k in &m.kinds {
+            csv.push_str(&format!(",fn_{}_n", k.name));
+        }
+    }
+    csv.push('\n');
     for i in 0..ts.t_s.len() {
         csv.push_str(&format!(
-            "{:.9e},{:.12e},{:.9e},{:.9e},{}\n",
+            "{:.9e},{:.12e},{:.9e},{:.9e},{}",
             ts.t_s[i], ts.h0_m[i], ts.h0dot_m_per_s[i], ts.fn_n[i], ts.n_loaded[i]
         ));
+        if let Some(m) = &result.mixture {
+            for f in &m.fn_by_kind_n {
+                csv.push_str(&format!(",{:.9e}", f[i]));
+            }
+        }
+        csv.push('\n');
     }
     let p = dir.join("timeseries.csv");
     crate::util::atomic_write(&p, csv.as_bytes()).map_err(io_err(&p))?;
     written.push(p);
 
     if files.histories {
-        let nc = HISTORY_COLUMNS.len();
+        let mixed = result.mixture.is_some();
+        let mut columns: Vec<&str> = HISTORY_COLUMNS.to_vec();
+        if mixed {
+            columns.extend(MIXTURE_HISTORY_COLUMNS);
+        }
+        let nc = columns.len();
         let mut data = Vec::with_capacity(result.histories.len() * nc);
         for s in &result.histories {
             data.extend_from_slice(&[s.t_s, s.particle as f64, s.x_m, s.y_m]);
@@ -344,6 +417,9 @@ pub fn write_selected_outputs(
                 }
             }
             data.extend_from_slice(&[s.lambda, s.f_n, s.f_load_n, s.dz2_m]);
+            if mixed {
+                data.extend_from_slice(&[s.kind as f64, s.scale]);
+            }
         }
         let p = dir.join("particles.npy");
         crate::util::atomic_write(&p, &npy_bytes(&data, result.histories.len(), nc))
@@ -354,7 +430,7 @@ pub fn write_selected_outputs(
             "format": "tribo-particle-histories/1",
             "file": "particles.npy",
             "layout": "long format, time-major: one row per (output time, particle)",
-            "columns": HISTORY_COLUMNS,
+            "columns": columns,
             "units": "SI (s, m, N); R = rotation body -> world, row-major; r = R^T e_z (body frame)",
             "n_particles": result.config.n_particles,
             "n_rows": result.histories.len(),

@@ -12,6 +12,7 @@ pub mod io;
 mod mesh;
 pub mod plot;
 pub mod shapes;
+pub mod size;
 pub mod support;
 
 pub use heightfield::lower_surface_height_field;

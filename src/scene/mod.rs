@@ -29,9 +29,9 @@ mod validate;
 
 pub use effects::{Effect, EffectSet};
 pub use schema::{
-    CurvesSpec, DiscMaterial, FeBackend, FeSpec, IntegratorSpec, MaterialsSpec, OperatingSpec,
-    ParticleKind, ParticleSpec, Scene, SpecimenMaterial, TopographySpec, TribometerSpec,
-    DEFAULT_LIBRARY, FE_LEVELS,
+    CurvesSpec, DiscMaterial, FeBackend, FeSpec, IntegratorSpec, KindSpec, MaterialsSpec,
+    OperatingSpec, ParticleKind, ParticleSpec, Scene, SizeDistributionKind, SizeSpec,
+    SpecimenMaterial, TopographySpec, TribometerSpec, DEFAULT_LIBRARY, FE_LEVELS,
 };
 pub use stages::PAPER_TESTS;
 

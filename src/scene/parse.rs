@@ -4,8 +4,8 @@
 use super::schema::default_seed;
 use super::{line_col, Effect, EffectSet, Scene, SceneError};
 use super::{
-    CurvesSpec, FeSpec, IntegratorSpec, MaterialsSpec, OperatingSpec, ParticleSpec, TopographySpec,
-    TribometerSpec,
+    CurvesSpec, FeSpec, IntegratorSpec, KindSpec, MaterialsSpec, OperatingSpec, ParticleSpec,
+    TopographySpec, TribometerSpec,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -21,8 +21,8 @@ struct SceneFile {
     #[serde(default = "default_seed")]
     seed: u64,
     effects: Vec<toml::Spanned<String>>,
-    #[serde(default)]
-    particle: ParticleSpec,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    particle: Option<ParticleSpec>,
     #[serde(default)]
     materials: MaterialsSpec,
     #[serde(default)]
@@ -37,6 +37,8 @@ struct SceneFile {
     integrator: IntegratorSpec,
     #[serde(default)]
     topography: TopographySpec,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    particles: Vec<KindSpec>,
 }
 
 impl Scene {
@@ -81,12 +83,22 @@ impl Scene {
                 }
             }
         }
+        if raw.particle.is_some() && !raw.particles.is_empty() {
+            return Err(SceneError::Invalid {
+                origin: origin.to_owned(),
+                key: "particles".into(),
+                reason: "a scene has either [particle] (one kind) or [[particles]] (a mixture), \
+                         not both; move the [particle] keys into a [[particles]] entry"
+                    .into(),
+            });
+        }
         let scene = Scene {
             name: raw.name.unwrap_or_else(|| default_name.to_owned()),
             description: raw.description,
             seed: raw.seed,
             effects,
-            particle: raw.particle,
+            particle: raw.particle.unwrap_or_default(),
+            particles: raw.particles,
             materials: raw.materials,
             fe: raw.fe,
             curves: raw.curves,
@@ -132,7 +144,8 @@ impl Scene {
                 .into_iter()
                 .map(|n| toml::Spanned::new(0..0, n))
                 .collect(),
-            particle: self.particle.clone(),
+            particle: self.particles.is_empty().then(|| self.particle.clone()),
+            particles: self.particles.clone(),
             materials: self.materials,
             fe: self.fe.clone(),
             curves: self.curves.clone(),

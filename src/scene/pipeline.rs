@@ -73,6 +73,17 @@ pub enum PipelineError {
         /// Exit status or spawn error.
         reason: String,
     },
+    /// A scene value the run cannot use (a scene built in code and not
+    /// validated by [`Scene::validate`]).
+    #[error("scene {scene}: {key}: {reason}")]
+    Invalid {
+        /// Scene name.
+        scene: String,
+        /// The scene key.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
     /// Writing a file failed.
     #[error("cannot write {path}: {cause}")]
     Io {
@@ -221,6 +232,117 @@ pub fn curve_table(
     CurveTable::with_mode(&lib.library, &lib.label, mode, hull).map_err(table_err)
 }
 
+/// One particle kind of a scene, resolved (docs/model.md §5.3): the
+/// kind's one-kind scene ([`Scene::kind_scene`]), particle, library,
+/// table and size distribution.
+pub struct KindRun {
+    /// Kind name (`particle` without `[[particles]]`).
+    pub name: String,
+    /// The kind as a one-kind scene.
+    pub scene: Scene,
+    /// Its particle (at its own size).
+    pub particle: crate::particle::Particle,
+    /// Its library.
+    pub library: ResolvedLibrary,
+    /// Its curve table in the scene's interpolation mode.
+    pub table: CurveTable,
+    /// Its size distribution.
+    pub size: crate::particle::size::SizeDistribution,
+    /// Equivalent-volume diameter of its particle, m.
+    pub reference_size_m: f64,
+    /// Number fraction.
+    pub fraction: f64,
+}
+
+/// Resolves every kind of `scene` (one without `[[particles]]`): particle,
+/// library (running FE as [`resolve_library`] does) and table.
+pub fn resolve_kinds(scene: &Scene, opts: &RunOptions) -> Result<Vec<KindRun>, PipelineError> {
+    let mut out = Vec::with_capacity(scene.n_kinds());
+    for i in 0..scene.n_kinds() {
+        let ks = scene.kind_scene(i);
+        let name = scene.kind_name(i);
+        let (particle, warnings) = resolve::particle(&ks, &opts.root)?;
+        for w in &warnings {
+            eprintln!("warning: scene {}: particle {name}: {w}", scene.name);
+        }
+        let library = resolve_library(&ks, &particle, opts)?;
+        let table = curve_table(&ks, &particle, &library)?;
+        let prefix = if scene.particles.is_empty() {
+            "particle.size".to_string()
+        } else {
+            format!("particles[{i}].size")
+        };
+        let size = match &ks.particle.size {
+            None => crate::particle::size::SizeDistribution::Single,
+            Some(sz) => sz
+                .distribution(&prefix)
+                .map_err(|e| PipelineError::Invalid {
+                    scene: scene.name.clone(),
+                    key: prefix.clone(),
+                    reason: e.to_string(),
+                })?,
+        };
+        let reference_size_m =
+            crate::particle::size::equivalent_volume_diameter_m(particle.volume_m3());
+        out.push(KindRun {
+            name,
+            fraction: scene.particles.get(i).map_or(1.0, |k| k.fraction),
+            scene: ks,
+            particle,
+            library,
+            table,
+            size,
+            reference_size_m,
+        });
+    }
+    Ok(out)
+}
+
+/// The depth map of a run with kinds or sizes: the particle-history
+/// samples after `t_settle_s` grouped by (kind, grain scale), each group
+/// stamped with its kind's hull scaled by s onto one map (docs/model.md §3,
+/// §5.2). A grain keeps its scale between re-entries, so a group holds
+/// whole tracks.
+pub fn stamp_kinds(
+    cfg: &crate::topography::TopographyConfig,
+    kinds: &[KindRun],
+    sim: &SimResult,
+    t_settle_s: f64,
+) -> Result<DepthMap, TopographyError> {
+    use crate::topography::{ParticleHull, TrackSample};
+    let mut groups: std::collections::BTreeMap<(usize, u64), Vec<TrackSample>> =
+        std::collections::BTreeMap::new();
+    for s in sim.histories.iter().filter(|s| s.t_s >= t_settle_s) {
+        groups
+            .entry((s.kind, s.scale.to_bits()))
+            .or_default()
+            .push(TrackSample {
+                t_s: s.t_s,
+                particle: s.particle,
+                centre_world_m: [s.x_m, s.y_m],
+                rot_body_to_world: s.rot_body_to_world,
+                dz2_m: s.dz2_m,
+            });
+    }
+    let mut map = DepthMap::new(cfg)?;
+    for ((kind, scale_bits), mut samples) in groups {
+        if samples.iter().all(|s| s.dz2_m == 0.0) {
+            continue;
+        }
+        samples.sort_by(|a, b| a.particle.cmp(&b.particle).then(a.t_s.total_cmp(&b.t_s)));
+        let scale = f64::from_bits(scale_bits);
+        let vertices: Vec<nalgebra::Point3<f64>> = kinds[kind]
+            .particle
+            .vertices_body_m
+            .iter()
+            .map(|v| nalgebra::Point3::from(v.coords * scale))
+            .collect();
+        let hull = ParticleHull::from_body_vertices(&vertices)?;
+        map.stamp(&hull, &samples)?;
+    }
+    Ok(map)
+}
+
 /// Runs `scene` and writes its files into `out_dir` (module docs).
 pub fn run_scene(
     scene: &Scene,
@@ -236,27 +358,51 @@ pub fn run_scene(
     crate::util::atomic_write(&p, scene.to_toml_string().as_bytes()).map_err(io_err(&p))?;
     files.push(p);
 
-    let (particle, warnings) = resolve::particle(scene, &opts.root)?;
-    for w in &warnings {
-        eprintln!("warning: scene {name}: particle: {w}");
-    }
-    let lib = resolve_library(scene, &particle, opts)?;
-    let table = curve_table(scene, &particle, &lib)?;
+    let kinds = resolve_kinds(scene, opts)?;
+    let particle = &kinds[0].particle;
+    let lib = &kinds[0].library;
+    let table = &kinds[0].table;
     let cfg = scene.sim_config();
-    let sim = crate::dynamics::simulate(&cfg, &table).map_err(|cause| PipelineError::Dynamics {
-        scene: name.clone(),
-        cause,
+    let sim_kinds: Vec<crate::dynamics::ParticleKind> = kinds
+        .iter()
+        .map(|k| crate::dynamics::ParticleKind {
+            name: k.name.clone(),
+            table: &k.table,
+            size: k.size.clone(),
+            reference_size_m: k.reference_size_m,
+            fraction: k.fraction,
+        })
+        .collect();
+    let sim = crate::dynamics::simulate_mixture(&cfg, &sim_kinds, &[]).map_err(|cause| {
+        PipelineError::Dynamics {
+            scene: name.clone(),
+            cause,
+        }
     })?;
 
-    let lib_bytes = match &lib.path {
-        Some(p) => std::fs::read(p).unwrap_or_default(),
-        None => serde_json::to_vec(&lib.library).unwrap_or_default(),
+    let lib_bytes: Vec<u8> = kinds
+        .iter()
+        .flat_map(|k| match &k.library.path {
+            Some(p) => std::fs::read(p).unwrap_or_default(),
+            None => serde_json::to_vec(&k.library.library).unwrap_or_default(),
+        })
+        .collect();
+    let joined = |f: &dyn Fn(&KindRun) -> String| -> String {
+        if kinds.len() == 1 {
+            f(&kinds[0])
+        } else {
+            kinds
+                .iter()
+                .map(|k| format!("{}: {}", k.name, f(k)))
+                .collect::<Vec<_>>()
+                .join("; ")
+        }
     };
     let provenance = RunProvenance {
-        library: lib.label.clone(),
+        library: joined(&|k| k.library.label.clone()),
         library_sha256: crate::util::sha256_hex(&lib_bytes),
-        library_source: lib.library.provenance.source.clone(),
-        library_description: lib.library.provenance.description.clone(),
+        library_source: joined(&|k| k.library.library.provenance.source.clone()),
+        library_description: joined(&|k| k.library.library.provenance.description.clone()),
         interpolation: table.mode(),
         seed: scene.seed,
         tribo_version: env!("CARGO_PKG_VERSION").into(),
@@ -288,12 +434,16 @@ pub fn run_scene(
             scene: name.clone(),
             cause,
         };
-        let map = crate::topography::stamp_tracks(
-            &scene.topography_config(),
-            &particle.vertices_body_m,
-            &tracks,
-        )
-        .map_err(topo_err)?;
+        let map = if sim.mixture.is_none() {
+            crate::topography::stamp_tracks(
+                &scene.topography_config(),
+                &particle.vertices_body_m,
+                &tracks,
+            )
+            .map_err(topo_err)?
+        } else {
+            stamp_kinds(&scene.topography_config(), &kinds, &sim, t_settle).map_err(topo_err)?
+        };
         topo_wall = t0.elapsed().as_secs_f64();
         type Writer = fn(&DepthMap, &Path) -> Result<(), TopographyError>;
         let mut writers: Vec<(&str, Writer)> = Vec::with_capacity(3);
@@ -341,8 +491,8 @@ pub fn run_scene(
     files.push(p.clone());
     let run = SceneRun {
         scene: scene.clone(),
-        library_label: lib.label.clone(),
-        library_analytic: lib.analytic,
+        library_label: joined(&|k| k.library.label.clone()),
+        library_analytic: kinds.iter().any(|k| k.library.analytic),
         interpolation: table.mode(),
         sim,
         depth,
@@ -389,6 +539,24 @@ pub fn run_scene(
         })),
         "files": run.files.iter().map(|f| f.file_name().unwrap_or_default().to_string_lossy().into_owned()).collect::<Vec<_>>(),
     });
+    let mut summary = summary;
+    if run.sim.mixture.is_some() {
+        summary["kinds"] = serde_json::json!(kinds
+            .iter()
+            .map(|k| serde_json::json!({
+                "name": k.name,
+                "fraction": k.fraction,
+                "particle": k.particle.name,
+                "particle_hash": k.particle.hash,
+                "reference_size_m": k.reference_size_m,
+                "size": k.scene.particle.size,
+                "library": k.library.label,
+                "analytic": k.library.analytic,
+                "interpolation": k.table.mode(),
+            }))
+            .collect::<Vec<_>>());
+        summary["dynamics"]["kinds"] = serde_json::json!(dyn_summary.kinds);
+    }
     crate::util::atomic_write_json(&p, &summary).map_err(io_err(&p))?;
     Ok(run)
 }

@@ -30,6 +30,10 @@ pub struct ParticleSpec {
     /// Sphere radius, m (kind = `sphere`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub radius_m: Option<f64>,
+    /// `[particle.size]`: grain size distribution (docs/model.md §5.2);
+    /// absent: every grain at the particle's own size.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub size: Option<SizeSpec>,
 }
 
 impl Default for ParticleSpec {
@@ -38,6 +42,172 @@ impl Default for ParticleSpec {
             kind: ParticleKind::Example,
             path: None,
             radius_m: None,
+            size: None,
+        }
+    }
+}
+
+/// Which size distribution `[particle.size]` (or `[particles.size]`) uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SizeDistributionKind {
+    /// Every grain at the particle's own size.
+    #[default]
+    Single,
+    /// Log-normal: `d50_m`, `sigma` (of ln d).
+    Lognormal,
+    /// Cumulative table (sieve analysis): `sizes_m`, `cumulative`.
+    Table,
+    /// A named FEPA F-grit: `grit` (e.g. "F400"), optional `sigma`.
+    Grit,
+}
+
+/// `[particle.size]`: grain size distribution by number, sizes as
+/// equivalent-volume diameters (docs/model.md §5.2). A grain of size d is
+/// the particle scaled by d / d_ref, d_ref the particle's own
+/// equivalent-volume diameter; one curve library serves every size.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct SizeSpec {
+    /// `single`, `lognormal`, `table` or `grit`.
+    pub distribution: SizeDistributionKind,
+    /// Median size d50, m (`lognormal`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub d50_m: Option<f64>,
+    /// Standard deviation of ln d (`lognormal`; `grit`, default
+    /// [`crate::particle::size::DEFAULT_GRIT_SIGMA`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
+    /// Sizes of the table, m, increasing (`table`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sizes_m: Option<Vec<f64>>,
+    /// Fraction of grains smaller than each size, 0 … 1 (`table`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cumulative: Option<Vec<f64>>,
+    /// FEPA F-grit name, e.g. `F400` (`grit`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grit: Option<String>,
+}
+
+impl SizeSpec {
+    /// The distribution, checked; `prefix` is the scene table for error
+    /// keys (`particle.size`, `particles[1].size`).
+    pub fn distribution(
+        &self,
+        prefix: &str,
+    ) -> Result<crate::particle::size::SizeDistribution, crate::particle::size::SizeError> {
+        use crate::particle::size::{SizeDistribution, SizeError, DEFAULT_GRIT_SIGMA};
+        let need = |key: &str, what: &str| SizeError::Invalid {
+            key: format!("{prefix}.{key}"),
+            reason: format!(
+                "distribution = \"{}\" needs {key} ({what})",
+                self.kind_name()
+            ),
+        };
+        let unused = |key: &str| SizeError::Invalid {
+            key: format!("{prefix}.{key}"),
+            reason: format!(
+                "not used with distribution = \"{}\"; remove it",
+                self.kind_name()
+            ),
+        };
+        let present = [
+            ("d50_m", self.d50_m.is_some()),
+            ("sigma", self.sigma.is_some()),
+            ("sizes_m", self.sizes_m.is_some()),
+            ("cumulative", self.cumulative.is_some()),
+            ("grit", self.grit.is_some()),
+        ];
+        let allowed: &[&str] = match self.distribution {
+            SizeDistributionKind::Single => &[],
+            SizeDistributionKind::Lognormal => &["d50_m", "sigma"],
+            SizeDistributionKind::Table => &["sizes_m", "cumulative"],
+            SizeDistributionKind::Grit => &["grit", "sigma"],
+        };
+        if let Some((k, _)) = present.iter().find(|(k, p)| *p && !allowed.contains(k)) {
+            return Err(unused(k));
+        }
+        let d = match self.distribution {
+            SizeDistributionKind::Single => SizeDistribution::Single,
+            SizeDistributionKind::Lognormal => SizeDistribution::LogNormal {
+                d50_m: self.d50_m.ok_or_else(|| need("d50_m", "median size, m"))?,
+                sigma: self
+                    .sigma
+                    .ok_or_else(|| need("sigma", "standard deviation of ln d"))?,
+            },
+            SizeDistributionKind::Table => SizeDistribution::Table {
+                sizes_m: self
+                    .sizes_m
+                    .clone()
+                    .ok_or_else(|| need("sizes_m", "sizes, m"))?,
+                cumulative: self
+                    .cumulative
+                    .clone()
+                    .ok_or_else(|| need("cumulative", "cumulative fractions 0 … 1"))?,
+            },
+            SizeDistributionKind::Grit => SizeDistribution::grit(
+                self.grit
+                    .as_deref()
+                    .ok_or_else(|| need("grit", "a FEPA F-grit name such as \"F400\""))?,
+                self.sigma.unwrap_or(DEFAULT_GRIT_SIGMA),
+                &format!("{prefix}.grit"),
+            )?,
+        };
+        d.validate(prefix)?;
+        Ok(d)
+    }
+
+    fn kind_name(&self) -> &'static str {
+        match self.distribution {
+            SizeDistributionKind::Single => "single",
+            SizeDistributionKind::Lognormal => "lognormal",
+            SizeDistributionKind::Table => "table",
+            SizeDistributionKind::Grit => "grit",
+        }
+    }
+}
+
+/// `[[particles]]`: one particle kind of a mixture (docs/model.md §5.3):
+/// its shape (as `[particle]`), library, size distribution and number
+/// fraction. A scene has either `[particle]` or `[[particles]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct KindSpec {
+    /// Name in outputs (letters, digits, '-', '_'); default `kind<i>`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// `example`, `sphere` or `mesh`.
+    pub kind: ParticleKind,
+    /// Mesh file (kind = `mesh`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<PathBuf>,
+    /// Sphere radius, m (kind = `sphere`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub radius_m: Option<f64>,
+    /// Number fraction (the kinds' fractions sum to 1).
+    pub fraction: f64,
+    /// This kind's curve library, as `[curves] library`; absent: that of
+    /// `[curves]` (or its default for this particle).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub library: Option<String>,
+    /// Size distribution of this kind.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub size: Option<SizeSpec>,
+}
+
+impl KindSpec {
+    /// The kind's name: `name`, or `kind<i>`.
+    pub fn name_or(&self, i: usize) -> String {
+        self.name.clone().unwrap_or_else(|| format!("kind{i}"))
+    }
+
+    /// The kind's shape as a `[particle]` table.
+    pub fn particle_spec(&self) -> ParticleSpec {
+        ParticleSpec {
+            kind: self.kind,
+            path: self.path.clone(),
+            radius_m: self.radius_m,
+            size: self.size.clone(),
         }
     }
 }
@@ -393,6 +563,8 @@ pub struct Scene {
     pub effects: EffectSet,
     /// `[particle]`.
     pub particle: ParticleSpec,
+    /// `[[particles]]`: the kinds of a mixture (empty: one kind, `[particle]`).
+    pub particles: Vec<KindSpec>,
     /// `[materials]`.
     pub materials: MaterialsSpec,
     /// `[fe]`.
@@ -422,6 +594,7 @@ impl Default for Scene {
             seed: default_seed(),
             effects: EffectSet::paper(),
             particle: ParticleSpec::default(),
+            particles: Vec::new(),
             materials: MaterialsSpec::default(),
             fe: FeSpec::default(),
             curves: CurvesSpec::default(),
@@ -429,6 +602,48 @@ impl Default for Scene {
             operating: OperatingSpec::default(),
             integrator: IntegratorSpec::default(),
             topography: TopographySpec::default(),
+        }
+    }
+}
+
+impl Scene {
+    /// Whether the scene lists several kinds or a size distribution (so
+    /// that the outputs carry per-kind columns and summaries).
+    pub fn has_kinds_or_sizes(&self) -> bool {
+        !self.particles.is_empty()
+            || self
+                .particle
+                .size
+                .as_ref()
+                .is_some_and(|s| s.distribution != SizeDistributionKind::Single)
+    }
+
+    /// The single-kind scene of kind `i` of `[[particles]]`: `[particle]`
+    /// is the kind's shape and size, `[curves] library` the kind's if it
+    /// names one; everything else as in this scene. The scene itself for
+    /// a scene without `[[particles]]` (i = 0).
+    pub fn kind_scene(&self, i: usize) -> Scene {
+        let mut s = self.clone();
+        if let Some(k) = self.particles.get(i) {
+            s.particle = k.particle_spec();
+            if let Some(lib) = &k.library {
+                s.curves.library = Some(lib.clone());
+            }
+        }
+        s.particles.clear();
+        s
+    }
+
+    /// Number of particle kinds (1 without `[[particles]]`).
+    pub fn n_kinds(&self) -> usize {
+        self.particles.len().max(1)
+    }
+
+    /// Name of kind i (`particle` without `[[particles]]`).
+    pub fn kind_name(&self, i: usize) -> String {
+        match self.particles.get(i) {
+            Some(k) => k.name_or(i),
+            None => "particle".into(),
         }
     }
 }

@@ -67,7 +67,7 @@ impl Scene {
 
     /// A JSON value of the whole scene (for summaries and reports).
     pub fn to_json(&self) -> serde_json::Value {
-        serde_json::json!({
+        let mut v = serde_json::json!({
             "name": self.name,
             "description": self.description,
             "seed": self.seed,
@@ -80,7 +80,11 @@ impl Scene {
             "operating": self.operating,
             "integrator": self.integrator,
             "topography": self.topography,
-        })
+        });
+        if !self.particles.is_empty() {
+            v["particles"] = serde_json::json!(self.particles);
+        }
+        v
     }
 
     /// The interpolation mode of the run: `[curves] interpolation` if

@@ -35,7 +35,87 @@ pub fn check_name(name: &str) -> Result<(), String> {
     }
 }
 
+fn size_error_key(e: &crate::particle::size::SizeError) -> String {
+    match e {
+        crate::particle::size::SizeError::Range(r) => r.key.clone(),
+        crate::particle::size::SizeError::Invalid { key, .. } => key.clone(),
+    }
+}
+
 impl Scene {
+    /// `[particle.size]` and `[[particles]]` (docs/model.md §5.2, §5.3):
+    /// each distribution well-formed, each kind a valid `[particle]`,
+    /// names unique folder-safe words, fractions in (0, 1] summing to 1.
+    fn validate_sizes_and_kinds(&self, origin: &str) -> Result<(), SceneError> {
+        let bad = |key: &str, reason: String| SceneError::Invalid {
+            origin: origin.to_owned(),
+            key: key.to_owned(),
+            reason,
+        };
+        if let Some(sz) = &self.particle.size {
+            sz.distribution("particle.size")
+                .map_err(|e| bad(&size_error_key(&e), e.to_string()))?;
+        }
+        if self.particles.is_empty() {
+            return Ok(());
+        }
+        let mut names = std::collections::BTreeSet::new();
+        let mut sum = 0.0;
+        for (i, k) in self.particles.iter().enumerate() {
+            let key = |s: &str| format!("particles[{i}].{s}");
+            let name = k.name_or(i);
+            let ok = !name.is_empty()
+                && name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+            if !ok {
+                return Err(bad(
+                    &key("name"),
+                    format!("{name:?}: use letters, digits, '-' or '_' (it names output columns)"),
+                ));
+            }
+            if !names.insert(name.clone()) {
+                return Err(bad(&key("name"), format!("{name:?} names two kinds")));
+            }
+            if !(k.fraction > 0.0 && k.fraction <= 1.0) {
+                return Err(bad(
+                    &key("fraction"),
+                    format!(
+                        "{} must lie in (0, 1]: the number fraction of this kind",
+                        k.fraction
+                    ),
+                ));
+            }
+            sum += k.fraction;
+            // The kind as a one-kind scene: its shape and size keys.
+            self.kind_scene(i).validate(origin).map_err(|e| match e {
+                SceneError::Invalid {
+                    origin,
+                    key: k0,
+                    reason,
+                } => SceneError::Invalid {
+                    origin,
+                    key: match k0.strip_prefix("particle.") {
+                        Some(rest) => key(rest),
+                        None if k0 == "curves.library" => key("library"),
+                        None => k0,
+                    },
+                    reason: reason.replace("particle.size", &key("size")),
+                },
+                other => other,
+            })?;
+        }
+        if (sum - 1.0).abs() > 1e-6 {
+            return Err(bad(
+                "particles",
+                format!(
+                    "the number fractions sum to {sum}, not 1; give each kind's share of the particles"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Checks the constraints that serde cannot express.
     pub fn validate(&self, origin: &str) -> Result<(), SceneError> {
         let bad = |key: &str, reason: String| SceneError::Invalid {
@@ -238,6 +318,7 @@ impl Scene {
             });
         }
         check_name(&self.name).map_err(|reason| bad("name", reason))?;
+        self.validate_sizes_and_kinds(origin)?;
         if let Some(p) = &self.particle.path {
             if p.as_os_str().is_empty() {
                 return Err(bad("particle.path", "empty; give the mesh file".into()));

@@ -12,6 +12,7 @@ use super::particles::{
 use super::tribometer::Tribometer;
 use super::DynamicsError;
 use crate::curves::eval::{CurveTable, Interpolant};
+use crate::particle::size::{SizeDistribution, SizeStats};
 use nalgebra::Matrix3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -118,6 +119,10 @@ pub struct TimeSeries {
 /// One particle at one output time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ParticleSample {
+    /// Kind index (docs/model.md §5.3; 0 without a mixture).
+    pub kind: usize,
+    /// Grain length scale s against the kind's table particle (§5.2).
+    pub scale: f64,
     /// Time, s.
     pub t_s: f64,
     /// Particle index k.
@@ -164,6 +169,9 @@ pub struct SimResult {
     pub timeseries: TimeSeries,
     /// Per-particle samples, time-major (empty when histories are off).
     pub histories: Vec<ParticleSample>,
+    /// Per-kind results of a mixture or a size distribution (None for one
+    /// kind at one size: the outputs are then those of the plain model).
+    pub mixture: Option<MixtureResult>,
     /// Counters.
     pub counters: Counters,
     /// Momentum balance over the whole run.
@@ -179,6 +187,74 @@ pub struct SimResult {
 mod events;
 mod model;
 mod outputs;
+
+/// What a run reports per particle kind (docs/model.md §5.3).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct KindResult {
+    /// Kind name.
+    pub name: String,
+    /// Number fraction asked for.
+    pub fraction: f64,
+    /// Particles of this kind.
+    pub n_particles: usize,
+    /// `single`, `lognormal` or `table`.
+    pub size_distribution: String,
+    /// Equivalent-volume diameter of the kind's table particle, m.
+    pub reference_size_m: f64,
+    /// Statistics of every size drawn (t = 0 and re-entries), m; n = 0 for `single`.
+    pub drawn_sizes: SizeStats,
+}
+
+/// Per-kind results of a run with several kinds or a size distribution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MixtureResult {
+    /// One entry per kind.
+    pub kinds: Vec<KindResult>,
+    /// `fn_by_kind_n[i][j]`: Σ F_k over the particles of kind i at output
+    /// time j, N (they sum to the total F_N).
+    pub fn_by_kind_n: Vec<Vec<f64>>,
+    /// Kind of every particle.
+    pub particle_kind: Vec<usize>,
+}
+
+/// The kind of each of `n` particles for number `fractions` (summing to
+/// 1): counts by largest remainder (`round` of n·f_i, so the fractions
+/// hold to 1/n), the order shuffled with the seeded stream `u64::MAX`
+/// (the particle streams are 0 … n−1). One kind: all 0, nothing drawn.
+pub fn assign_kinds(n: usize, fractions: &[f64], seed: u64) -> Vec<usize> {
+    if fractions.len() <= 1 {
+        return vec![0; n];
+    }
+    let exact: Vec<f64> = fractions.iter().map(|f| f * n as f64).collect();
+    let mut count: Vec<usize> = exact.iter().map(|x| x.floor() as usize).collect();
+    let mut rest: Vec<(usize, f64)> = exact
+        .iter()
+        .enumerate()
+        .map(|(i, x)| (i, x - x.floor()))
+        .collect();
+    rest.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    let mut missing = n - count.iter().sum::<usize>().min(n);
+    for (i, _) in rest {
+        if missing == 0 {
+            break;
+        }
+        count[i] += 1;
+        missing -= 1;
+    }
+    let mut kinds: Vec<usize> = count
+        .iter()
+        .enumerate()
+        .flat_map(|(i, &c)| std::iter::repeat_n(i, c))
+        .collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(u64::MAX);
+    // Fisher–Yates.
+    for i in (1..kinds.len()).rev() {
+        let j = rng.random_range(0..=i);
+        kinds.swap(i, j);
+    }
+    kinds
+}
 
 use events::StepEnds;
 use model::{Linearisation, Model, PosEvent, Slot};
@@ -230,6 +306,108 @@ pub fn simulate_with(
     table: &CurveTable,
     initial: &[InitialParticle],
 ) -> Result<SimResult, DynamicsError> {
+    simulate_mixture(config, &[ParticleKind::single(table)], initial)
+}
+
+/// One particle kind of a run (docs/model.md §5.2, §5.3): its curve table,
+/// grain size distribution (by equivalent-volume diameter) against the
+/// size of the table's particle, and number fraction.
+#[derive(Debug, Clone)]
+pub struct ParticleKind<'a> {
+    /// Name in outputs.
+    pub name: String,
+    /// The kind's curve table (at its particle's size).
+    pub table: &'a CurveTable,
+    /// Grain sizes; [`SizeDistribution::Single`]: the table's particle.
+    pub size: SizeDistribution,
+    /// Equivalent-volume diameter of the table's particle d_ref, m: a
+    /// grain of size d is that particle scaled by d / d_ref.
+    pub reference_size_m: f64,
+    /// Number fraction (the fractions of a run sum to 1).
+    pub fraction: f64,
+}
+
+impl<'a> ParticleKind<'a> {
+    /// Every particle is `table`'s particle (one kind, one size).
+    pub fn single(table: &'a CurveTable) -> Self {
+        ParticleKind {
+            name: "particle".into(),
+            table,
+            size: SizeDistribution::Single,
+            reference_size_m: 1.0,
+            fraction: 1.0,
+        }
+    }
+
+    /// The grain's scale s = d / d_ref of a size draw (1 for `Single`).
+    fn draw_scale(&self, rng: &mut ChaCha8Rng) -> f64 {
+        match self.size.sample_m(rng) {
+            Some(d) => d / self.reference_size_m,
+            None => 1.0,
+        }
+    }
+}
+
+fn check_kinds(kinds: &[ParticleKind]) -> Result<(), DynamicsError> {
+    let bad = |field: String, value: String, reason: String| DynamicsError::InvalidConfig {
+        field,
+        value,
+        reason,
+    };
+    if kinds.is_empty() {
+        return Err(bad(
+            "kinds".into(),
+            "0".into(),
+            "a run needs at least one particle kind".into(),
+        ));
+    }
+    let mut sum = 0.0;
+    for (i, k) in kinds.iter().enumerate() {
+        if !(k.fraction > 0.0 && k.fraction <= 1.0) {
+            return Err(bad(
+                format!("kinds[{i}].fraction"),
+                k.fraction.to_string(),
+                "a number fraction in (0, 1]".into(),
+            ));
+        }
+        if !(k.reference_size_m > 0.0 && k.reference_size_m.is_finite()) {
+            return Err(bad(
+                format!("kinds[{i}].reference_size_m"),
+                k.reference_size_m.to_string(),
+                "the table particle's equivalent-volume diameter, > 0 m".into(),
+            ));
+        }
+        k.size.validate(&format!("kinds[{i}].size")).map_err(|e| {
+            bad(
+                format!("kinds[{i}].size"),
+                k.size.name().into(),
+                e.to_string(),
+            )
+        })?;
+        sum += k.fraction;
+    }
+    if (sum - 1.0).abs() > 1e-9 {
+        return Err(bad(
+            "kinds[].fraction".into(),
+            sum.to_string(),
+            "the number fractions must sum to 1".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// [`simulate_with`] for a mixture of particle kinds (docs/model.md §5.3):
+/// particle k's kind is fixed for the run ([`assign_kinds`]); its size is
+/// drawn from its kind's distribution from its own stream after its
+/// orientation, at t = 0 and at every re-entry redraw. One kind with
+/// `Single` sizes draws nothing extra: the run is bit-identical to
+/// [`simulate_with`] on that kind's table.
+pub fn simulate_mixture(
+    config: &SimConfig,
+    kinds: &[ParticleKind],
+    initial: &[InitialParticle],
+) -> Result<SimResult, DynamicsError> {
+    check_kinds(kinds)?;
     config.validate()?;
     if initial.len() > config.n_particles {
         return Err(DynamicsError::InvalidConfig {
@@ -254,10 +432,16 @@ pub fn simulate_with(
         theta_max_rad: cfg.sector_theta_max_rad,
     };
     let n = cfg.n_particles;
+    let kind_of = assign_kinds(
+        n,
+        &kinds.iter().map(|k| k.fraction).collect::<Vec<_>>(),
+        cfg.seed,
+    );
     let mut model = Model {
         cfg,
         tri,
-        table,
+        kinds,
+        drawn_sizes_m: vec![Vec::new(); kinds.len()],
         sector,
         m2: cfg.mass_m2_kg(),
         g: cfg.gravity_m_per_s2,
@@ -281,6 +465,11 @@ pub fn simulate_with(
         let mut rho = sample_radius_eq4(&sector, rng.random());
         let mut theta = sample_theta_eq4(&sector, rng.random());
         let mut rot = draw_rotation(&mut rng);
+        let kind = kind_of[k];
+        let scale = kinds[kind].draw_scale(&mut rng);
+        if !kinds[kind].size.is_single() {
+            model.drawn_sizes_m[kind].push(scale * kinds[kind].reference_size_m);
+        }
         let prescribed = initial.get(k);
         if let Some(p) = prescribed {
             rho = p.rho_m;
@@ -307,8 +496,10 @@ pub fn simulate_with(
             ip: Interpolant {
                 w: [(0, 1.0), (0, 0.0), (0, 0.0)],
                 base_m: 0.0,
-                scale: 1.0,
+                scale,
             },
+            kind,
+            scale,
             h0_m: 0.0,
             next_kind: PosEvent::None,
             next_interval: 0,
@@ -330,7 +521,7 @@ pub fn simulate_with(
                             x_m: x,
                             y_m: yk,
                             attempts,
-                            h_min_m: table.min_h0_m(),
+                            h_min_m: kinds[kind].table.scaled(scale).min_h0_m(),
                         });
                     }
                     let s = &mut model.slots[k];
@@ -366,7 +557,8 @@ pub fn simulate_with(
     model.rhs(t, &y, &mut f0, Some(&mut lin0));
 
     let n_out = (t_end / cfg.output_dt_s).floor() as usize + 1;
-    let mut out = Outputs::new(cfg, n_out);
+    let record_kinds = kinds.len() > 1 || !kinds[0].size.is_single();
+    let mut out = Outputs::new(cfg, n_out, kinds.len(), record_kinds);
     out.sample(&mut model, 0.0, &y, &y, &f0, &f0, 0.0, 0.0);
 
     let mut tau = (1e-6_f64).min(h_max);
@@ -512,10 +704,33 @@ pub fn simulate_with(
     let mut counters = model.c.clone();
     counters.extrapolated_output_samples = out.extrapolated_samples;
     counters.max_particle_f_load_unweighted_n = out.max_particle_f_load_unweighted_n;
+    let mixture = (kinds.len() > 1 || !kinds[0].size.is_single()).then(|| {
+        let mut count = vec![0usize; kinds.len()];
+        for &k in &kind_of {
+            count[k] += 1;
+        }
+        MixtureResult {
+            kinds: kinds
+                .iter()
+                .enumerate()
+                .map(|(i, k)| KindResult {
+                    name: k.name.clone(),
+                    fraction: k.fraction,
+                    n_particles: count[i],
+                    size_distribution: k.size.name().into(),
+                    reference_size_m: k.reference_size_m,
+                    drawn_sizes: SizeStats::of(&model.drawn_sizes_m[i]),
+                })
+                .collect(),
+            fn_by_kind_n: out.fn_by_kind_n,
+            particle_kind: kind_of.clone(),
+        }
+    });
     Ok(SimResult {
         config: cfg.clone(),
         timeseries: ts,
         histories: out.histories,
+        mixture,
         counters,
         momentum,
         momentum_window,

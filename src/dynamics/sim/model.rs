@@ -1,8 +1,9 @@
 //! The particle model of a run: per-particle slots, force evaluation, the
 //! right-hand side and the positional (footprint) events.
 
+use super::ParticleKind;
 use super::{equation_of_motion_eq3, load_weight_eq2, switch_threshold_m, Counters};
-use crate::curves::eval::{CurveTable, Interpolant};
+use crate::curves::eval::{Interpolant, ScaledTable};
 use crate::dynamics::config::SimConfig;
 use crate::dynamics::integrator::StructuredJacobian;
 use crate::dynamics::particles::{draw_rotation, sample_radius_eq4, Motion, ParticleState, Sector};
@@ -19,6 +20,10 @@ pub(super) enum PosEvent {
 
 pub(super) struct Slot {
     pub(super) st: ParticleState,
+    /// Kind index (fixed for the run).
+    pub(super) kind: usize,
+    /// Grain length scale s (redrawn with the orientation at re-entry).
+    pub(super) scale: f64,
     /// Interpolant (weights, base height) while not rolling (r constant).
     pub(super) ip: Interpolant,
     /// h*(0) while not rolling, m.
@@ -68,7 +73,9 @@ impl Linearisation {
 pub(super) struct Model<'a> {
     pub(super) cfg: &'a SimConfig,
     pub(super) tri: Tribometer,
-    pub(super) table: &'a CurveTable,
+    pub(super) kinds: &'a [ParticleKind<'a>],
+    /// Every size drawn per kind, m (summaries).
+    pub(super) drawn_sizes_m: Vec<Vec<f64>>,
     pub(super) sector: Sector,
     pub(super) m2: f64,
     pub(super) g: f64,
@@ -82,6 +89,13 @@ pub(super) struct Model<'a> {
 impl<'a> Model<'a> {
     pub(super) fn n(&self) -> usize {
         self.slots.len()
+    }
+
+    /// Particle k's table at its grain scale.
+    #[inline]
+    pub(super) fn table_of(&self, k: usize) -> ScaledTable<'a> {
+        let s = &self.slots[k];
+        self.kinds[s.kind].table.scaled(s.scale)
     }
 
     pub(super) fn rebuild_lists(&mut self) {
@@ -102,6 +116,7 @@ impl<'a> Model<'a> {
     /// test in [`Self::event_state`]), so its force is continuous at release.
     #[inline]
     pub(super) fn particle_force(&mut self, k: usize, t: f64, z2: f64, v: f64, phi: f64) -> PForce {
+        let table = self.table_of(k);
         let slot = &mut self.slots[k];
         let st = &mut slot.st;
         let h = if st.motion == Motion::Held {
@@ -115,9 +130,9 @@ impl<'a> Model<'a> {
         let rolling = st.motion == Motion::Rolling;
         let curve = if rolling {
             let r = st.r_body(phi);
-            self.table.curve_at(&r, &mut st.facet_hint)
+            table.curve_at(&r, &mut st.facet_hint)
         } else {
-            self.table.curve(slot.ip)
+            table.table().curve(slot.ip)
         };
         let h0 = curve.h0_m();
         let mut out = PForce {
@@ -268,14 +283,15 @@ impl<'a> Model<'a> {
             Motion::Rolling => 0.5 * self.omega_l,
             Motion::Held => 0.0,
         };
+        let table = self.table_of(k);
         let s = &mut self.slots[k];
         s.st.motion = motion;
         s.st.omega_pos_rad_per_s = omega;
         s.st.hysteresis_m = switch_threshold_m(motion);
         if motion != Motion::Rolling {
             let r = s.st.r_body(0.0);
-            s.ip = self.table.interpolant(&r, &mut s.st.facet_hint);
-            s.h0_m = self.table.curve(s.ip).h0_m();
+            s.ip = table.interpolant(&r, &mut s.st.facet_hint);
+            s.h0_m = table.table().curve(s.ip).h0_m();
         }
     }
 
@@ -380,6 +396,11 @@ impl<'a> Model<'a> {
                     s.st.rho_m = sample_radius_eq4(&sector, xi1);
                     s.st.rot_anchor = draw_rotation(&mut s.st.rng);
                     s.st.intervals = self.tri.footprint_intervals(s.st.rho_m);
+                    let kind = &self.kinds[s.kind];
+                    s.scale = kind.draw_scale(&mut s.st.rng);
+                    if !kind.size.is_single() {
+                        self.drawn_sizes_m[s.kind].push(s.scale * kind.reference_size_m);
+                    }
                 }
                 self.c.reentries += 1;
                 self.set_motion(k, Motion::Carried);

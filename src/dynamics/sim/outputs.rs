@@ -19,10 +19,14 @@ pub(super) struct Outputs {
     pub(super) extrapolated_samples: u64,
     pub(super) max_particle_f_load_unweighted_n: f64,
     pub(super) yi: Vec<f64>,
+    /// Σ F_k per kind at each output time, N (only with several kinds or sizes).
+    pub(super) fn_by_kind_n: Vec<Vec<f64>>,
+    record_kinds: bool,
+    fn_kind_now: Vec<f64>,
 }
 
 impl Outputs {
-    pub(super) fn new(cfg: &SimConfig, n_out: usize) -> Self {
+    pub(super) fn new(cfg: &SimConfig, n_out: usize, n_kinds: usize, record_kinds: bool) -> Self {
         let t_settle = cfg.settle_travel_m / cfg.v_t_m_per_s;
         let stats_start =
             ((t_settle / cfg.output_dt_s).ceil() as usize).min(n_out.saturating_sub(1));
@@ -38,6 +42,13 @@ impl Outputs {
             extrapolated_samples: 0,
             max_particle_f_load_unweighted_n: 0.0,
             yi: vec![0.0; 3 + cfg.n_particles],
+            fn_by_kind_n: if record_kinds {
+                vec![Vec::with_capacity(n_out); n_kinds]
+            } else {
+                Vec::new()
+            },
+            record_kinds,
+            fn_kind_now: vec![0.0; n_kinds],
         }
     }
 
@@ -72,6 +83,9 @@ impl Outputs {
             let mut f_n = 0.0;
             let mut n_loaded = 0u32;
             let record = self.record_histories && self.next.is_multiple_of(self.stride);
+            for x in self.fn_kind_now.iter_mut() {
+                *x = 0.0;
+            }
             for k in 0..model.n() {
                 let phi = self.yi[3 + k];
                 let active =
@@ -79,11 +93,13 @@ impl Outputs {
                 let (p, dz2, extra) = if active {
                     let p = model.particle_force(k, to, z2, v, phi);
                     let (dz2, ex2) = if p.f_load_n > 0.0 {
+                        let table = model.table_of(k);
+                        let ip = model.slots[k].ip;
                         let st = &mut model.slots[k].st;
                         let curve = if st.motion == Motion::Rolling {
-                            model.table.curve_at(&st.r_body(phi), &mut st.facet_hint)
+                            table.curve_at(&st.r_body(phi), &mut st.facet_hint)
                         } else {
-                            model.table.curve(model.slots[k].ip)
+                            table.table().curve(ip)
                         };
                         let d = curve.dz2_m(p.f_load_n);
                         (d.dz2_m, d.extrapolated)
@@ -95,6 +111,7 @@ impl Outputs {
                     (PForce::default(), 0.0, false)
                 };
                 f_n += p.f_n;
+                self.fn_kind_now[model.slots[k].kind] += p.f_n;
                 if p.f_load_n > 0.0 {
                     n_loaded += 1;
                 }
@@ -109,6 +126,8 @@ impl Outputs {
                     let [x, yk] = model.tri.position_m(st.rho_m, theta);
                     let r = st.r_body(phi);
                     self.histories.push(ParticleSample {
+                        kind: model.slots[k].kind,
+                        scale: model.slots[k].scale,
                         t_s: to,
                         particle: k,
                         x_m: x,
@@ -126,6 +145,11 @@ impl Outputs {
             self.ts.h0_m.push(z2);
             self.ts.h0dot_m_per_s.push(v);
             self.ts.fn_n.push(f_n);
+            if self.record_kinds {
+                for (series, &x) in self.fn_by_kind_n.iter_mut().zip(&self.fn_kind_now) {
+                    series.push(x);
+                }
+            }
             self.ts.n_loaded.push(n_loaded);
             self.ts.impulse_n_s.push(self.yi[2]);
             self.next += 1;
