@@ -205,7 +205,10 @@ impl SizeDistribution {
                 for (i, d) in sizes_m.iter().enumerate() {
                     GRAIN_SIZE_M.check_as(&format!("{prefix}.sizes_m[{i}]"), *d)?;
                 }
-                if let Some(i) = sizes_m.windows(2).position(|w| !(w[1] > w[0])) {
+                if let Some(i) = sizes_m
+                    .windows(2)
+                    .position(|w| w[1] <= w[0] || w[1].is_nan())
+                {
                     return Err(bad(
                         "sizes_m",
                         format!(

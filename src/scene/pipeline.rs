@@ -301,8 +301,8 @@ pub fn resolve_kinds(scene: &Scene, opts: &RunOptions) -> Result<Vec<KindRun>, P
 /// The depth map of a run with kinds or sizes: the particle-history
 /// samples after `t_settle_s` grouped by (kind, grain scale), each group
 /// stamped with its kind's hull scaled by s onto one map (docs/model.md §3,
-/// §5.2). A grain keeps its scale between re-entries, so a group holds
-/// whole tracks.
+/// §5.2). A grain's scale is fixed between two re-entries, so a group
+/// holds whole passes through the footprint.
 pub fn stamp_kinds(
     cfg: &crate::topography::TopographyConfig,
     kinds: &[KindRun],
@@ -520,7 +520,7 @@ pub fn run_scene(
             "description": lib.library.provenance.description,
             "particle": particle.name,
             "particle_hash": particle.hash,
-            "fe_orientations": fe_orientations(&lib),
+            "fe_orientations": fe_orientations(lib),
         },
         "dynamics": {
             "mean_fn_n": dyn_summary.fn_n.mean,

@@ -459,13 +459,12 @@ pub fn simulate_mixture(
     y[1] = cfg.h0dot_initial_m_per_s;
 
     // Initial particles (Eq. 4), with the initial-overlap redraw.
-    for k in 0..n {
+    for (k, &kind) in kind_of.iter().enumerate() {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         rng.set_stream(k as u64);
         let mut rho = sample_radius_eq4(&sector, rng.random());
         let mut theta = sample_theta_eq4(&sector, rng.random());
         let mut rot = draw_rotation(&mut rng);
-        let kind = kind_of[k];
         let scale = kinds[kind].draw_scale(&mut rng);
         if !kinds[kind].size.is_single() {
             model.drawn_sizes_m[kind].push(scale * kinds[kind].reference_size_m);
