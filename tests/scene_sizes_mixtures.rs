@@ -65,6 +65,7 @@ fn two_kind_mixture_reports_per_kind_and_in_total() {
     let mut s = short_scene();
     s.operating.n_particles = 20;
     s.effects.insert(Effect::ParticleHistories);
+    s.effects.insert(Effect::Plots);
     s.particles = vec![
         KindSpec {
             name: Some("rock".into()),
@@ -114,6 +115,7 @@ fn two_kind_mixture_reports_per_kind_and_in_total() {
     let scene_summary = read_json(&dir.path().join("scene-summary.json"));
     assert_eq!(scene_summary["kinds"][1]["name"], "ball");
     assert_eq!(scene_summary["kinds"][1]["analytic"], true);
+    assert!(dir.path().join("timeseries.png").exists());
     let meta = read_json(&dir.path().join("particles.json"));
     let cols = meta["columns"].as_array().unwrap();
     assert_eq!(cols[cols.len() - 2], "kind");

@@ -635,6 +635,38 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
             .map_err(msg)?
             .label("F_N")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 30, y)], BLUE.stroke_width(3)));
+        // A mixture: each kind's Σ F_k (they sum to F_N), with its mean share.
+        if let Some(m) = self.result.mixture.as_ref().filter(|m| m.kinds.len() > 1) {
+            const KIND_COLOURS: [RGBColor; 4] = [
+                RGBColor(230, 120, 0),
+                RGBColor(140, 60, 170),
+                RGBColor(0, 160, 170),
+                RGBColor(120, 120, 120),
+            ];
+            let means: Vec<f64> = m
+                .fn_by_kind_n
+                .iter()
+                .map(|f| f[i0.min(f.len())..].iter().sum::<f64>() / (n - i0).max(1) as f64)
+                .collect();
+            let total: f64 = means.iter().sum();
+            for (i, (k, f)) in m.kinds.iter().zip(&m.fn_by_kind_n).enumerate() {
+                let colour = KIND_COLOURS[i % KIND_COLOURS.len()];
+                let pts = series(&|j| f[j]);
+                let share = if total > 0.0 { means[i] / total } else { 0.0 };
+                chart
+                    .draw_series(LineSeries::new(pts, colour.stroke_width(1)))
+                    .map_err(msg)?
+                    .label(format!(
+                        "kind {}: {} particles, {:.1} % of mean F_N",
+                        k.name,
+                        k.n_particles,
+                        100.0 * share
+                    ))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 30, y)], colour.stroke_width(3))
+                    });
+            }
+        }
         let green = RGBColor(0, 150, 60);
         let window_text = if t_window > 0.0 {
             format!(" (t ≥ {t_window:.2} s)")

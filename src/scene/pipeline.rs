@@ -282,8 +282,12 @@ pub fn resolve_kinds(scene: &Scene, opts: &RunOptions) -> Result<Vec<KindRun>, P
                     reason: e.to_string(),
                 })?,
         };
-        let reference_size_m =
-            crate::particle::size::equivalent_volume_diameter_m(particle.volume_m3());
+        // A sphere's library is that of the exact sphere (h_p = 2R), not of
+        // its tessellated hull: its size is 2R.
+        let reference_size_m = match (ks.particle.kind, ks.particle.radius_m) {
+            (super::ParticleKind::Sphere, Some(r)) => 2.0 * r,
+            _ => crate::particle::size::equivalent_volume_diameter_m(particle.volume_m3()),
+        };
         out.push(KindRun {
             name,
             fraction: scene.particles.get(i).map_or(1.0, |k| k.fraction),
