@@ -97,6 +97,13 @@ pub fn run(args: AccuracyArgs) -> anyhow::Result<()> {
         scene.operating.settle_travel_m = 0.0;
     }
     scene.validate("accuracy scene")?;
+    if !scene.particles.is_empty() || scene.has_kinds_or_sizes() {
+        anyhow::bail!(
+            "scene {}: `tribo accuracy` measures one particle at its own size; the scene lists \
+             [[particles]] or [particle.size]: give a scene with one [particle] and no size distribution",
+            scene.name
+        );
+    }
     let out_dir = tribo::util::claim_out_dir(&args.out, args.force, "--out")?;
     let opts = RunOptions {
         root: args.root.clone(),

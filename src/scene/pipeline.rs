@@ -254,25 +254,19 @@ pub struct KindRun {
     pub fraction: f64,
 }
 
-/// Resolves every kind of `scene` (one without `[[particles]]`): particle,
-/// library (running FE as [`resolve_library`] does) and table.
+/// Resolves every kind of `scene` (one without `[[particles]]`): size
+/// distribution (checked first, before any FE run), particle, library
+/// (running FE as [`resolve_library`] does) and table.
 pub fn resolve_kinds(scene: &Scene, opts: &RunOptions) -> Result<Vec<KindRun>, PipelineError> {
-    let mut out = Vec::with_capacity(scene.n_kinds());
+    let mut sizes = Vec::with_capacity(scene.n_kinds());
     for i in 0..scene.n_kinds() {
         let ks = scene.kind_scene(i);
-        let name = scene.kind_name(i);
-        let (particle, warnings) = resolve::particle(&ks, &opts.root)?;
-        for w in &warnings {
-            eprintln!("warning: scene {}: particle {name}: {w}", scene.name);
-        }
-        let library = resolve_library(&ks, &particle, opts)?;
-        let table = curve_table(&ks, &particle, &library)?;
         let prefix = if scene.particles.is_empty() {
             "particle.size".to_string()
         } else {
             format!("particles[{i}].size")
         };
-        let size = match &ks.particle.size {
+        sizes.push(match &ks.particle.size {
             None => crate::particle::size::SizeDistribution::Single,
             Some(sz) => sz
                 .distribution(&prefix)
@@ -281,7 +275,18 @@ pub fn resolve_kinds(scene: &Scene, opts: &RunOptions) -> Result<Vec<KindRun>, P
                     key: prefix.clone(),
                     reason: e.to_string(),
                 })?,
-        };
+        });
+    }
+    let mut out = Vec::with_capacity(scene.n_kinds());
+    for (i, size) in sizes.into_iter().enumerate() {
+        let ks = scene.kind_scene(i);
+        let name = scene.kind_name(i);
+        let (particle, warnings) = resolve::particle(&ks, &opts.root)?;
+        for w in &warnings {
+            eprintln!("warning: scene {}: particle {name}: {w}", scene.name);
+        }
+        let library = resolve_library(&ks, &particle, opts)?;
+        let table = curve_table(&ks, &particle, &library)?;
         // A sphere's library is that of the exact sphere (h_p = 2R), not of
         // its tessellated hull: its size is 2R.
         let reference_size_m = match (ks.particle.kind, ks.particle.radius_m) {
