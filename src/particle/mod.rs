@@ -13,6 +13,7 @@ mod mesh;
 pub mod plot;
 pub mod sanity;
 pub mod shapes;
+pub mod size;
 pub mod support;
 
 pub use heightfield::{

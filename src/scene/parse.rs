@@ -4,8 +4,8 @@
 use super::schema::default_seed;
 use super::{line_col, Effect, EffectSet, Scene, SceneError};
 use super::{
-    CurvesSpec, FeSpec, IntegratorSpec, MaterialsSpec, OperatingSpec, ParticleSpec, TopographySpec,
-    TribometerSpec,
+    CurvesSpec, FeSpec, IntegratorSpec, KindSpec, MaterialsSpec, OperatingSpec, ParticleSpec,
+    TopographySpec, TribometerSpec,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -23,8 +23,8 @@ struct SceneFile {
     effects: Vec<toml::Spanned<String>>,
     #[serde(default)]
     inlet_hold_load: crate::dynamics::config::InletHoldLoad,
-    #[serde(default)]
-    particle: ParticleSpec,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    particle: Option<ParticleSpec>,
     #[serde(default)]
     materials: MaterialsSpec,
     #[serde(default)]
@@ -41,6 +41,8 @@ struct SceneFile {
     topography: TopographySpec,
     #[serde(default)]
     sanity: crate::dynamics::config::SanityLimits,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    particles: Vec<KindSpec>,
 }
 
 impl Scene {
@@ -85,13 +87,23 @@ impl Scene {
                 }
             }
         }
+        if raw.particle.is_some() && !raw.particles.is_empty() {
+            return Err(SceneError::Invalid {
+                origin: origin.to_owned(),
+                key: "particles".into(),
+                reason: "a scene has either [particle] (one kind) or [[particles]] (a mixture), \
+                         not both; move the [particle] keys into a [[particles]] entry"
+                    .into(),
+            });
+        }
         let scene = Scene {
             name: raw.name.unwrap_or_else(|| default_name.to_owned()),
             description: raw.description,
             seed: raw.seed,
             effects,
             inlet_hold_load: raw.inlet_hold_load,
-            particle: raw.particle,
+            particle: raw.particle.unwrap_or_default(),
+            particles: raw.particles,
             materials: raw.materials,
             fe: raw.fe,
             curves: raw.curves,
@@ -139,7 +151,8 @@ impl Scene {
                 .map(|n| toml::Spanned::new(0..0, n))
                 .collect(),
             inlet_hold_load: self.inlet_hold_load,
-            particle: self.particle.clone(),
+            particle: self.particles.is_empty().then(|| self.particle.clone()),
+            particles: self.particles.clone(),
             materials: self.materials,
             fe: self.fe.clone(),
             curves: self.curves.clone(),

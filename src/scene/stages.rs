@@ -69,7 +69,7 @@ impl Scene {
 
     /// A JSON value of the whole scene (for summaries and reports).
     pub fn to_json(&self) -> serde_json::Value {
-        serde_json::json!({
+        let mut v = serde_json::json!({
             "name": self.name,
             "description": self.description,
             "seed": self.seed,
@@ -84,7 +84,11 @@ impl Scene {
             "integrator": self.integrator,
             "topography": self.topography,
             "sanity": self.sanity,
-        })
+        });
+        if !self.particles.is_empty() {
+            v["particles"] = serde_json::json!(self.particles);
+        }
+        v
     }
 
     /// The interpolation mode of the run: `[curves] interpolation` if
