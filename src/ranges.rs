@@ -146,6 +146,8 @@ pub const N_PARTICLES: Range = closed("n_particles", 1.0, 10_000.0, "");
 pub const V_T_M_PER_S: Range = closed("v_t_m_per_s", 1e-3, 5.0, "m/s");
 /// Dead-weight load F_g.
 pub const F_G_N: Range = closed("f_g_n", 0.1, 1e4, "N");
+/// Force every FE job aims at, N (`fe-prepare --force-target`).
+pub const FE_FORCE_TARGET_N: Range = closed("force_target", 1.0, 1e5, "N");
 /// Disc travel under the specimen centre.
 pub const TRAVEL_M: Range = closed("travel_m", 1e-4, 100.0, "m");
 /// Integrator relative tolerance.

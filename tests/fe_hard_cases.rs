@@ -4,7 +4,8 @@
 //! draft level, into copper and steel, through the real pipeline (`tribo fe-prepare`, `tribo
 //! fe-run`) with gmsh + FreeFEM and with gmsh + meshio + dolfinx. Each must
 //! finish with a monotone curve, no cut-back, at the force target; the two
-//! independent decks must give the same curve (same gmsh mesh). ~3–4 min.
+//! independent decks must give the same curve (same gmsh mesh), to
+//! `FORCE_TARGET_N`.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -22,6 +23,11 @@ fn points_within(job_dir: &Path, tol_mm: f64) -> usize {
     values.iter().filter(|&&h| h.abs() < tol_mm).count()
 }
 
+/// Force target of the hard cases, N: the forces the dynamics uses (a
+/// loaded particle of the paper's tests carries ~170 N on average), which
+/// keeps the six job pairs to a few CPU-min at the draft level.
+const FORCE_TARGET_N: f64 = 500.0;
+
 fn tribo() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tribo"))
 }
@@ -30,6 +36,7 @@ fn tribo() -> Command {
 fn prepare(out: &Path, solver: &str, level: &str) -> (PathBuf, Manifest) {
     let st = tribo()
         .args(["fe-prepare", "--builtin", "example", "--accuracy", level])
+        .args(["--force-target", &FORCE_TARGET_N.to_string()])
         .args(["--solver", solver, "--out"])
         .arg(out)
         .status()
@@ -58,10 +65,12 @@ fn hard_jobs(mpath: &Path, m: &Manifest) -> Vec<(String, &'static str)> {
     let kind = |j: &ManifestJob| m.orientations[j.orientation].kind.clone();
     // face-down: the most points exactly at first contact (a flat face)
     let face = copper.iter().max_by_key(|(_, n)| n[0]).unwrap();
-    // vertex-down: a maximum whose lower surface is a sharp vertex
+    // vertex-down: the maximum whose lower surface is sharpest (fewest
+    // points within 10 µm of first contact)
     let vertex = copper
         .iter()
-        .find(|(j, n)| n[2] == 1 && kind(j) == "max")
+        .filter(|(j, _)| kind(j) == "max")
+        .min_by_key(|(_, n)| n[2])
         .expect("a vertex-down copper job");
     // edge-down: a saddle touching along a line (many points within 1 µm, not a face)
     let edge = copper
@@ -71,6 +80,13 @@ fn hard_jobs(mpath: &Path, m: &Manifest) -> Vec<(String, &'static str)> {
         .expect("an edge-down copper job");
     assert!(face.1[0] > 20, "face-down job touches {:?} points", face.1);
     assert!(edge.1[1] >= 5, "edge-down job touches {:?} points", edge.1);
+    assert!(
+        vertex.1[2] < edge.1[2] && vertex.1[2] < face.1[2],
+        "vertex {:?} is not sharper than edge {:?} and face {:?}",
+        vertex.1,
+        edge.1,
+        face.1
+    );
     // The same faces pressed into steel (same orientation, same height field).
     let steel = |id: &str| id.replace("-cu", "-st");
     vec![
@@ -232,10 +248,9 @@ fn example_vertex_edge_and_face_down_finish_monotone_and_both_backends_agree() {
     assert_backends_agree("draft");
 }
 
-/// The same six cases at the standard level,
-/// ~15 min: `cargo test --release --test fe_hard_cases -- --ignored --nocapture`
-/// (with `TRIBO_FE_RESULTS=$PWD/results` it reuses the cached jobs of a
-/// standard-level library batch).
+/// The same six cases at the standard level:
+/// `cargo test --release --test fe_hard_cases -- --ignored --nocapture`
+/// (with `TRIBO_FE_RESULTS=DIR` the results are kept in DIR for a rerun).
 #[test]
 #[ignore]
 fn example_hard_cases_backends_agree_at_standard_level() {

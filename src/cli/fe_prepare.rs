@@ -36,6 +36,12 @@ pub struct FePrepareArgs {
     /// jobs go to OUT/solver_decks/<particle>/<accuracy>-<solver>-finite/.
     #[arg(long, default_value = "small")]
     pub kinematics: tribo::fe::job::Kinematics,
+    /// Force every job aims at, N: the curves end there (or at the depth
+    /// limit). The mesh and block are sized for the contact at this force,
+    /// so a lower target gives cheaper jobs for scenes whose particles carry
+    /// less; the library's force grid ends at it.
+    #[arg(long, value_name = "N", default_value_t = tribo::fe::prepare::FORCE_TARGET_N)]
+    pub force_target: f64,
     /// Extra well-spread antipodal orientation pairs beyond the critical
     /// points of h_p (docs/model.md §1.1).
     #[arg(long, default_value_t = 0)]
@@ -154,6 +160,8 @@ pub fn run(args: FePrepareArgs) -> anyhow::Result<()> {
     let mut opts = PrepareOptions::new(args.accuracy);
     opts.kinematics = args.kinematics;
     opts.extra_pairs = args.extra;
+    tribo::ranges::FE_FORCE_TARGET_N.check_as("--force-target", args.force_target)?;
+    opts.force_target_n = args.force_target;
     tribo::ranges::MAX_PAIRS.check_count_as("--max-pairs", args.max_pairs)?;
     opts.support.persistence = args.persistence;
     opts.support.max_pairs = args.max_pairs;

@@ -72,6 +72,13 @@ pub fn heightfield_points(half_m: f64, spacing_m: f64) -> usize {
 /// Geometric depth (m) at which the points of `hf` lower than it cover
 /// `area_m2` (None if the field is too small for that area).
 pub fn footprint_depth_m(hf: &HeightField, area_m2: f64) -> Option<f64> {
+    sorted_heights(hf)
+        .get((area_m2 / (hf.dx_m * hf.dy_m)).ceil() as usize)
+        .copied()
+}
+
+/// The heights of the points of `hf` where the indenter is present, lowest first.
+fn sorted_heights(hf: &HeightField) -> Vec<f64> {
     let mut h: Vec<f64> = hf
         .height_m
         .iter()
@@ -79,8 +86,7 @@ pub fn footprint_depth_m(hf: &HeightField, area_m2: f64) -> Option<f64> {
         .filter(|&v| v < HeightField::MISS_M)
         .collect();
     h.sort_by(f64::total_cmp);
-    h.get((area_m2 / (hf.dx_m * hf.dy_m)).ceil() as usize)
-        .copied()
+    h
 }
 
 /// First depth increment (m) of a job whose indenter has the height field
@@ -250,15 +256,8 @@ pub fn check_orientation_set(set: &OrientationSet, origin: &str) -> Result<Vec<u
 /// the area of points lower than it reaches `area_m2`, capped at `cap_m`.
 /// Returns the limit and whether the cap (or the field's extent) bounded it.
 pub fn depth_limit_m(hf: &HeightField, area_m2: f64, cap_m: f64) -> (f64, bool) {
-    let cell = hf.dx_m * hf.dy_m;
-    let mut h: Vec<f64> = hf
-        .height_m
-        .iter()
-        .copied()
-        .filter(|&v| v < HeightField::MISS_M)
-        .collect();
-    h.sort_by(f64::total_cmp);
-    let k = (area_m2 / cell).ceil() as usize;
+    let h = sorted_heights(hf);
+    let k = (area_m2 / (hf.dx_m * hf.dy_m)).ceil() as usize;
     let (d_geo, short) = match h.get(k) {
         Some(&d) => (d, false),
         None => (h.last().copied().unwrap_or(cap_m), true),
