@@ -23,10 +23,10 @@ fn points_within(job_dir: &Path, tol_mm: f64) -> usize {
     values.iter().filter(|&&h| h.abs() < tol_mm).count()
 }
 
-/// Force target of the hard cases, N: the forces the dynamics uses (a
-/// loaded particle of the paper's tests carries ~170 N on average), which
-/// keeps the six job pairs to a few CPU-min at the draft level.
-const FORCE_TARGET_N: f64 = 500.0;
+/// Force target of the hard cases, N: the small-force end where the
+/// dynamics lives and where a sharp vertex is hardest to resolve; it keeps
+/// the six job pairs to a few CPU-min at the draft level.
+const FORCE_TARGET_N: f64 = 100.0;
 
 fn tribo() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tribo"))

@@ -92,13 +92,22 @@ fn sorted_heights(hf: &HeightField) -> Vec<f64> {
 /// First depth increment (m) of a job whose indenter has the height field
 /// `hf`: [`FIRST_STEP_PER_SMALL_FORCE_DEPTH`] × the geometric depth at which
 /// the footprint reaches the Tabor area of `material` at
-/// [`levels::SMALL_FORCE_N`] (0, the deck's default, if the field cannot
-/// tell).
+/// [`levels::SMALL_FORCE_N`]. A flat face reaches that area at once (depth
+/// below 1/1000 of the Tabor radius): then the depth at which a rigid flat
+/// punch of the face's area carries [`levels::SMALL_FORCE_N`] elastically,
+/// `F/(2·E/(1 − ν²)·a)` (0, the deck's default, if the field cannot tell).
 pub fn first_step_m(hf: &HeightField, material: &Material) -> f64 {
-    let a = levels::tabor_contact_radius_m(material, levels::SMALL_FORCE_N);
-    match footprint_depth_m(hf, std::f64::consts::PI * a * a) {
-        Some(d) if d > 0.0 => FIRST_STEP_PER_SMALL_FORCE_DEPTH * d,
-        _ => 0.0,
+    let a1 = levels::tabor_contact_radius_m(material, levels::SMALL_FORCE_N);
+    match footprint_depth_m(hf, std::f64::consts::PI * a1 * a1) {
+        Some(d) if d > 1e-3 * a1 => FIRST_STEP_PER_SMALL_FORCE_DEPTH * d,
+        Some(d) => {
+            let flat = d.max(0.0) + 1e-3 * a1;
+            let n = sorted_heights(hf).partition_point(|&h| h <= flat);
+            let a = (n as f64 * hf.dx_m * hf.dy_m / std::f64::consts::PI).sqrt();
+            let e_star = material.e_pa() / (1.0 - material.nu() * material.nu());
+            levels::SMALL_FORCE_N / (2.0 * e_star * a)
+        }
+        None => 0.0,
     }
 }
 
@@ -773,6 +782,20 @@ pub fn sphere_job_plan(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_flat_face_starts_at_the_elastic_punch_depth_of_one_newton() {
+        let m = Material::copper();
+        // a square punch of half-side 0.3 mm in a field of half-width 0.6 mm
+        let hf = crate::fe::sphere::flat_punch_height_field(3e-4, 6e-4, 121);
+        let d = first_step_m(&hf, &m);
+        let n = hf.height_m.iter().filter(|&&h| h <= 1e-9).count() as f64;
+        let a = (n * hf.dx_m * hf.dy_m / std::f64::consts::PI).sqrt();
+        let f = 2.0 * m.e_pa() / (1.0 - m.nu() * m.nu()) * a * d;
+        assert!((f - levels::SMALL_FORCE_N).abs() < 1e-9, "{f} N at {d} m");
+        // and far below the deck's default (1/8 of a planned increment)
+        assert!(d > 0.0 && d < 1e-7, "{d}");
+    }
 
     #[test]
     fn antipodes_pair_opposite_vectors_and_reject_an_open_set() {

@@ -18,19 +18,20 @@ use std::path::{Path, PathBuf};
 /// Batch folder name inside the manifest folder.
 pub const BATCH_DIR: &str = "slurm";
 
-/// Measured cost of one dolfinx job (gmsh + solver) of the built-in
-/// example particle (docs/cluster.md, "Memory and time per job"): peak
-/// resident memory, MB, and CPU time, s, by accuracy level and kinematics.
-/// Levels not measured are scaled from the measured ones by the measured
-/// draft → standard ratio.
+/// Measured cost of one dolfinx job (gmsh + solver) (docs/cluster.md,
+/// "Memory and time per job"): peak resident memory, MB, and CPU time, s,
+/// by accuracy level and kinematics. Draft: CPU of the rigid-sphere job at
+/// the current sizing (docs/validation/fe-route.md), memory scaled from an
+/// example-particle job by the DOF count; the other levels are scaled from
+/// draft by the ratios measured between draft and standard jobs.
 pub fn measured_job_cost(accuracy: &str, kinematics: Kinematics) -> (f64, f64) {
-    const DRAFT: (f64, f64) = (141.4, 13.9);
-    const STANDARD: (f64, f64) = (197.4, 75.2);
-    let step = (STANDARD.0 / DRAFT.0, STANDARD.1 / DRAFT.1);
+    const DRAFT: (f64, f64) = (180.0, 132.2);
+    // standard over draft, measured on one example-particle job pair
+    const STEP: (f64, f64) = (197.4 / 141.4, 75.2 / 13.9);
     let small = match accuracy {
         "draft" => DRAFT,
-        "standard" => STANDARD,
-        _ => (STANDARD.0 * step.0, STANDARD.1 * step.1),
+        "standard" => (DRAFT.0 * STEP.0, DRAFT.1 * STEP.1),
+        _ => (DRAFT.0 * STEP.0 * STEP.0, DRAFT.1 * STEP.1 * STEP.1),
     };
     match kinematics {
         Kinematics::Small => small,
@@ -39,10 +40,10 @@ pub fn measured_job_cost(accuracy: &str, kinematics: Kinematics) -> (f64, f64) {
     }
 }
 
-/// Finite over small strain at draft: (peak memory ratio, CPU ratio). A
-/// lower bound: the measured finite-strain job had not converged when it
-/// was stopped (docs/cluster.md).
-const FINITE_OVER_SMALL: (f64, f64) = (162.4 / 141.4, 472.7 / 13.9);
+/// Finite over small strain at draft: (peak memory ratio, CPU ratio):
+/// memory from an example-particle job pair, CPU from the rigid-sphere pair
+/// that both completed on the same mesh (docs/validation/finite-strain.md).
+const FINITE_OVER_SMALL: (f64, f64) = (162.4 / 141.4, 77.4 / 14.5);
 
 /// Margin of the default memory over [`measured_job_cost`] (other
 /// particles and meshes, the other solver).
@@ -214,6 +215,6 @@ mod tests {
         // Finer levels never get less.
         let m = |l| default_mem_mb(l, Kinematics::Small);
         assert!(m("draft") <= m("standard") && m("standard") <= m("fine"));
-        assert_eq!(default_time("draft", Kinematics::Small), "00:15:00");
+        assert_eq!(default_time("draft", Kinematics::Small), "00:45:00");
     }
 }
