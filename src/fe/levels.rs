@@ -39,6 +39,12 @@ pub enum AccuracyLevel {
     Fine,
 }
 
+/// Penalty stiffness of every level in units of E/h, with h the graded
+/// element size at the contact point: an elastic Hertz contact is then
+/// within 0.5 % of the fixed-base solution at a = 5 h_fine (10 gives
+/// −1.6 %), at 1.1× the Newton iterations of 10 (docs/validation/fe-route.md).
+pub const PENALTY_FACTOR: f64 = 20.0;
+
 impl AccuracyLevel {
     /// All levels, coarsest first.
     pub const ALL: [AccuracyLevel; 3] = [
@@ -68,7 +74,7 @@ impl AccuracyLevel {
                 half_width_per_a: 6.0,
                 depth_per_a: 6.0,
                 n_steps: 32,
-                penalty_factor: 10.0,
+                penalty_factor: PENALTY_FACTOR,
                 newton_rtol: 1e-5,
                 max_newton_its: 30,
                 max_cutbacks: 5,
@@ -82,7 +88,7 @@ impl AccuracyLevel {
                 half_width_per_a: 6.0,
                 depth_per_a: 6.0,
                 n_steps: 64,
-                penalty_factor: 10.0,
+                penalty_factor: PENALTY_FACTOR,
                 newton_rtol: 1e-6,
                 max_newton_its: 30,
                 max_cutbacks: 6,
@@ -96,7 +102,7 @@ impl AccuracyLevel {
                 half_width_per_a: 6.0,
                 depth_per_a: 6.0,
                 n_steps: 128,
-                penalty_factor: 10.0,
+                penalty_factor: PENALTY_FACTOR,
                 newton_rtol: 1e-7,
                 max_newton_its: 30,
                 max_cutbacks: 8,
@@ -152,8 +158,8 @@ pub struct LevelParams {
     /// pressed into steel); the step study behind 32/64/128 by level is in
     /// docs/validation/fe-steps.md.
     pub n_steps: usize,
-    /// Penalty stiffness in units of E/h_fine (10: forces within 0.5 % of
-    /// stiffer penalties, docs/validation/fe-steps.md).
+    /// Penalty stiffness in units of E/h, h the local element size at each
+    /// contact point ([`PENALTY_FACTOR`]).
     pub penalty_factor: f64,
     /// Relative residual tolerance of Newton.
     pub newton_rtol: f64,
@@ -181,16 +187,20 @@ pub enum ShapeHint {
 /// from contact onset.
 pub const SMALL_FORCE_N: f64 = 1.0;
 
+/// Radius (m) of the sphere assumed when an elastic contact must be sized
+/// and the particle's shape gives no radius.
+pub const DEFAULT_SPHERE_RADIUS_M: f64 = 1e-3;
+
 /// Tabor contact radius (m) at `force_n` (eq. `tabor_area_eq`),
-/// `√(F/(3σ_flow π))`, or Hertz's radius for a 1 mm sphere for the elastic
-/// law.
+/// `√(F/(3σ_flow π))`, or Hertz's radius for a sphere of
+/// [`DEFAULT_SPHERE_RADIUS_M`] for the elastic law.
 pub fn tabor_contact_radius_m(material: &Material, force_n: f64) -> f64 {
     let sigma = tabor_flow_stress_pa(material);
     if !sigma.is_finite() {
         return crate::fe::sphere::hertz_contact_radius_at_force_m(
             material.e_pa(),
             material.nu(),
-            1e-3,
+            DEFAULT_SPHERE_RADIUS_M,
             force_n,
         );
     }
@@ -216,13 +226,14 @@ pub fn tabor_flow_stress_pa(material: &Material) -> f64 {
 /// Contact radius (m) expected at `force_n` (eq. `tabor_area_eq`):
 /// fully plastic contact with mean pressure 3·σ_flow, `A = F/(3σ_flow)`,
 /// `a = √(A/π)`; for the elastic law Hertz's radius for a sphere (radius
-/// from `shape`, 1 mm if unknown). The larger of the two is returned for
-/// plastic laws with a sphere hint (elastic contact is wider at small F),
+/// from `shape`, [`DEFAULT_SPHERE_RADIUS_M`] if unknown). The larger of
+/// the two is returned for plastic laws with a sphere hint (elastic
+/// contact is wider at small F),
 /// capped at the sphere's radius (its equator: no larger contact exists).
 pub fn expected_contact_radius_m(material: &Material, force_n: f64, shape: ShapeHint) -> f64 {
     let radius_m = match shape {
         ShapeHint::Sphere { radius_m } => radius_m,
-        ShapeHint::Unknown => 1e-3,
+        ShapeHint::Unknown => DEFAULT_SPHERE_RADIUS_M,
     };
     let hertz = crate::fe::sphere::hertz_contact_radius_at_force_m(
         material.e_pa(),

@@ -13,7 +13,8 @@
 #   Rigid indenter = lower-surface height field H(x, y) above its lowest point (origin), moved down
 #   by the depth d (displacement control). Frictionless penalty contact on the top face:
 #       gap g = H(x, y) − d − u_z  (x, y of the reference configuration),
-#       pressure p = k·max(−g, 0),  k = penalty_factor·E/h_fine,
+#       pressure p = k·max(−g, 0),  k = penalty_factor·E/h(x, y), h = min(h_max, h_fine + grading·ρ)
+#       the graded element size of block.geo at the reference x, y,
 #   integrated with a 7-point triangle rule on the facets of the contact face (block.geo's tag 2:
 #   the top, or its square |x|, |y| ≤ C); H is the P1 interpolant of the grid (cells split
 #   along the (0,0)-(1,1) diagonal, as FreeFEM's square()), evaluated at those quadrature points once (numpy). Reaction F = ∫ p ds, area = ∫ [g < 0] ds.
@@ -58,7 +59,9 @@ SIGMA0 = {{ sigma0_mpa }}                # yield stress σ0 (law 1) or Johnson�
 HARD_B = {{ jc_b_mpa }}                  # Johnson–Cook B, MPa
 HARD_N = {{ jc_n }}                      # Johnson–Cook n
 H_FINE = {{ h_fine_mm }}                 # element size at the first contact point, mm
-PENALTY_FACTOR = {{ penalty_factor }}    # k = PENALTY_FACTOR·E/H_FINE
+GRADING = {{ grading }}                  # element size h = min(H_MAX, H_FINE + GRADING·ρ), ρ = √(x² + y²)
+H_MAX = {{ h_max_mm }}                   # largest element size, mm
+PENALTY_FACTOR = {{ penalty_factor }}    # k(x, y) = PENALTY_FACTOR·E/h(x, y), h the local element size
 FORCE_TARGET = {{ force_target_n }}      # stop at this force, N
 DEPTH_MAX = {{ depth_max_mm }}           # stop at this depth, mm
 N_STEPS = {{ n_steps }}                  # planned equal depth increments up to DEPTH_MAX
@@ -306,7 +309,14 @@ def put_quadrature(fun, dofs, values):
 
 # ---------------------------------------------------------------- contact on the top facets
 hf = read_height_field(HEIGHT_FILE)
-K_PEN = PENALTY_FACTOR * E / H_FINE
+K_PEN = PENALTY_FACTOR * E / H_FINE                   # penalty at the first contact point
+
+
+def penalty_at(x, y):
+    """k = PENALTY_FACTOR·E/h with h the graded element size of block.geo at (x, y): the same
+    stiffness relative to every element in contact, so that the large elements at the edge of a
+    wide contact are not over-penalised (which makes the active set chatter and Newton slow)."""
+    return PENALTY_FACTOR * E / np.minimum(H_MAX, H_FINE + GRADING * np.hypot(x, y))
 
 
 def on_contact_face(x):
@@ -328,7 +338,7 @@ fac_geom = cppmesh.entities_to_geometry(mesh._mesh, tdim - 1, top_facets, False)
 tri_X, tri_W = basix.make_quadrature(basix.CellType.triangle, CONTACT_QUAD_DEG)
 NQF = tri_X.shape[0]
 
-c_dofs, c_N, c_w, c_H = [], [], [], []
+c_dofs, c_N, c_w, c_H, c_k = [], [], [], [], []
 for fi, f in enumerate(top_facets):
     c = f2c.links(f)[0]
     if c >= n_owned_cells:
@@ -340,6 +350,7 @@ for fi, f in enumerate(top_facets):
     qp = vx[0] + np.outer(tri_X[:, 0], vx[1] - vx[0]) + np.outer(tri_X[:, 1], vx[2] - vx[0])
     jac = abs(np.cross(vx[1] - vx[0], vx[2] - vx[0]))
     c_w.append(tri_W * jac)
+    c_k.append(penalty_at(qp[:, 0], qp[:, 1]))
     # exact P2 trace: interpolating quadratic through the 6 facet nodes (centred, scaled monomials)
     nod = dof_xyz[cd][:, :2]
     ctr = nod.mean(axis=0)
@@ -356,10 +367,11 @@ c_dofs = np.array(c_dofs, dtype=np.int32).reshape(n_cf, 6)
 c_zdofs = c_dofs * 3 + 2                              # local (unrolled) index of u_z
 c_N = np.array(c_N).reshape(n_cf, NQF, 6)
 c_w = np.array(c_w).reshape(n_cf, NQF)
+c_k = np.array(c_k).reshape(n_cf, NQF)                 # penalty at each contact point, N/mm³
 c_H = np.array(c_H).reshape(n_cf, NQF)
 top_area = COMM.allreduce(c_w.sum(), op=MPI.SUM)
 log(f"contact: {COMM.allreduce(n_cf, op=MPI.SUM)} top facets × {NQF} points, area {top_area:g} mm², "
-    f"k = {K_PEN:g} N/mm³")
+    f"k = {K_PEN:g} N/mm³ at the first contact point")
 
 
 def contact_eval(u_local, d):
@@ -367,7 +379,7 @@ def contact_eval(u_local, d):
     uz = np.einsum("fqj,fj->fq", c_N, u_local[c_zdofs])
     g = c_H - d - uz
     act = g < 0
-    return np.where(act, -K_PEN * g, 0.0), act
+    return np.where(act, -c_k * g, 0.0), act
 
 
 def contact_totals(u_local, d):
@@ -425,7 +437,7 @@ def tangent(d):
     fpetsc.assemble_matrix(A, form_K, bcs=[bc])
     A.assemble(PETSc.Mat.AssemblyType.FLUSH)          # bc diagonal was inserted; contact adds
     _, act = contact_eval(u.x.array, d)
-    kw = K_PEN * c_w * act
+    kw = c_k * c_w * act
     for f in np.nonzero(act.any(axis=1))[0]:
         Ke = np.einsum("qi,q,qj->ij", c_N[f], kw[f], c_N[f])
         rows = c_zdofs[f].astype(np.int32)

@@ -25,7 +25,8 @@
 #   by the depth d (displacement control). Frictionless penalty contact on the top face, on the
 #   deformed surface:
 #       gap g = H(X + u_x, Y + u_y) − d − u_z  (the indenter height at the current x, y),
-#       pressure p = k·max(−g, 0),  k = penalty_factor·E/h_fine,
+#       pressure p = k·max(−g, 0),  k = penalty_factor·E/h(x, y), h = min(h_max, h_fine + grading·ρ)
+#       the graded element size of block.geo at the reference x, y,
 #   force on the block p·(−∂H/∂x, −∂H/∂y, 1) per reference area (the gradient of the penalty
 #   energy ½k⟨−g⟩²), tangent k·c·cᵀ with c = (−∂H/∂x, −∂H/∂y, 1) (curvature of H neglected);
 #   integrated with a 7-point triangle rule on the reference facets of the contact face (block.geo's
@@ -75,7 +76,9 @@ SIGMA0 = {{ sigma0_mpa }}                # yield stress σ0 (law 1) or Johnson�
 HARD_B = {{ jc_b_mpa }}                  # Johnson–Cook B, MPa
 HARD_N = {{ jc_n }}                      # Johnson–Cook n
 H_FINE = {{ h_fine_mm }}                 # element size at the first contact point, mm
-PENALTY_FACTOR = {{ penalty_factor }}    # k = PENALTY_FACTOR·E/H_FINE
+GRADING = {{ grading }}                  # element size h = min(H_MAX, H_FINE + GRADING·ρ), ρ = √(x² + y²)
+H_MAX = {{ h_max_mm }}                   # largest element size, mm
+PENALTY_FACTOR = {{ penalty_factor }}    # k(x, y) = PENALTY_FACTOR·E/h(x, y), h the local element size
 FORCE_TARGET = {{ force_target_n }}      # stop at this force, N
 DEPTH_MAX = {{ depth_max_mm }}           # stop at this depth, mm
 N_STEPS = {{ n_steps }}                  # planned equal depth increments up to DEPTH_MAX
@@ -351,7 +354,14 @@ def put_quadrature(fun, dofs, values):
 
 # ---------------------------------------------------------------- contact on the top facets
 hf = read_height_field(HEIGHT_FILE)
-K_PEN = PENALTY_FACTOR * E / H_FINE
+K_PEN = PENALTY_FACTOR * E / H_FINE                   # penalty at the first contact point
+
+
+def penalty_at(x, y):
+    """k = PENALTY_FACTOR·E/h with h the graded element size of block.geo at the reference (x, y):
+    the same stiffness relative to every element in contact, so that the large elements at the edge
+    of a wide contact are not over-penalised (which makes the active set chatter and Newton slow)."""
+    return PENALTY_FACTOR * E / np.minimum(H_MAX, H_FINE + GRADING * np.hypot(x, y))
 
 
 def on_contact_face(x):
@@ -402,9 +412,10 @@ c_xyz = c_dofs[..., None] * 3 + np.arange(3)          # local (unrolled) indices
 c_N = np.array(c_N).reshape(n_cf, NQF, 6)
 c_w = np.array(c_w).reshape(n_cf, NQF)
 c_X = np.array(c_X).reshape(n_cf, NQF, 2)               # reference x, y of the contact points
+c_k = penalty_at(c_X[..., 0], c_X[..., 1])             # penalty at each contact point, N/mm³
 top_area = COMM.allreduce(c_w.sum(), op=MPI.SUM)
 log(f"contact: {COMM.allreduce(n_cf, op=MPI.SUM)} top facets × {NQF} points, area {top_area:g} mm², "
-    f"k = {K_PEN:g} N/mm³")
+    f"k = {K_PEN:g} N/mm³ at the first contact point")
 
 
 def contact_eval(u_local, d):
@@ -415,7 +426,7 @@ def contact_eval(u_local, d):
     g = H - d - uq[..., 2]
     act = g < 0
     cvec = np.stack([-hx, -hy, np.ones_like(hx)], axis=-1)
-    return np.where(act, -K_PEN * g, 0.0), act, cvec
+    return np.where(act, -c_k * g, 0.0), act, cvec
 
 
 def contact_totals(u_local, d):
@@ -484,7 +495,7 @@ def tangent(d):
     fpetsc.assemble_matrix(A, form_K, bcs=[bc])
     A.assemble(PETSc.Mat.AssemblyType.FLUSH)          # bc diagonal was inserted; contact adds
     _, act, cvec = contact_eval(u.x.array, d)
-    kw = K_PEN * c_w * act
+    kw = c_k * c_w * act
     for f in np.nonzero(act.any(axis=1))[0]:
         Ke = np.einsum("qi,q,qa,qj,qb->iajb", c_N[f], kw[f], cvec[f], c_N[f], cvec[f]).reshape(18, 18)
         rows = c_xyz[f].reshape(-1).astype(np.int32)

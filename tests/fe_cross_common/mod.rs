@@ -71,7 +71,7 @@ pub fn control(depth_max_m: f64, n_steps: usize) -> tribo::fe::job::Control {
         force_target_n: 5000.0,
         depth_max_m,
         n_steps,
-        penalty_factor: 10.0,
+        penalty_factor: tribo::fe::levels::PENALTY_FACTOR,
         newton_rtol: 1e-6,
         max_newton_its: 30,
         max_cutbacks: 6,

@@ -31,9 +31,9 @@
 pub use super::contact_square_mm;
 use super::freefem::{heightfield_text_mm, FreeFem};
 use super::{
-    deck_num as num, gmsh_version_from, law_params_mpa, prepare_job_dir, read_job_output,
-    render_template as render, set_solver_env, write_job_file, Backend, BackendError, JobInput,
-    JobOutput, STATUS_FILE, STEPS_FILE,
+    deck_context, gmsh_version_from, prepare_job_dir, read_job_output, render_template as render,
+    set_solver_env, write_job_file, Backend, BackendError, JobInput, JobOutput, STATUS_FILE,
+    STEPS_FILE,
 };
 pub use super::{GEO_FILE, HEIGHTFIELD_FILE};
 use crate::fe::job::Kinematics;
@@ -87,43 +87,8 @@ impl Default for Dolfinx {
 impl Dolfinx {
     /// Renders the deck of `job` (text of `indent.py`).
     pub fn render_deck(&self, job: &JobInput) -> Result<String, BackendError> {
-        let (law, s0, b, n) = law_params_mpa(&job.material);
-        let (c_mm, split_top) = contact_square_mm(job);
-        let c = &job.control;
-        // the label goes into a Python string literal: keep it printable and quote-free
-        let label: String = job
-            .label
-            .chars()
-            .map(|ch| {
-                if ch == '"' || ch == '\\' || ch.is_control() {
-                    '_'
-                } else {
-                    ch
-                }
-            })
-            .collect();
-        let ctx = serde_json::json!({
-            "label": label,
-            "e_mpa": num(job.material.e_pa() * 1e-6),
-            "nu": num(job.material.nu()),
-            "law": law,
-            "sigma0_mpa": num(s0),
-            "jc_b_mpa": num(b),
-            "jc_n": num(n),
-            "h_fine_mm": num(job.mesh.h_fine_m * 1e3),
-            "penalty_factor": num(c.penalty_factor),
-            "force_target_n": num(c.force_target_n),
-            "depth_max_mm": num(c.depth_max_m * 1e3),
-            "n_steps": c.n_steps,
-            "newton_rtol": num(c.newton_rtol),
-            "max_newton_its": c.max_newton_its,
-            "max_cutbacks": c.max_cutbacks,
-            "first_step_mm": num(c.first_step_m * 1e3),
-            "max_step_per_depth": num(c.max_step_per_depth),
-            "split_top": split_top,
-            "contact_half_width_mm": num(c_mm),
-        });
-        match c.kinematics {
+        let ctx = deck_context(job);
+        match job.control.kinematics {
             Kinematics::Small => render(DECK_TEMPLATE_NAME, DECK_TEMPLATE, &ctx),
             Kinematics::Finite => render(DECK_FINITE_TEMPLATE_NAME, DECK_FINITE_TEMPLATE, &ctx),
         }

@@ -12,7 +12,7 @@
 //! and after the commands ran: `block.msh`, `steps.csv`, `status.json`.
 
 use super::{
-    contact_square_mm, deck_num as num, gmsh_version_from, law_params_mpa, prepare_job_dir,
+    contact_square_mm, deck_context, deck_num as num, gmsh_version_from, prepare_job_dir,
     read_job_output, render_template as render, set_solver_env, write_job_file, Backend,
     BackendError, JobInput, JobOutput, STATUS_FILE, STEPS_FILE,
 };
@@ -122,28 +122,7 @@ impl FreeFem {
 
     /// Renders the deck of `job` (text of `indent.edp`).
     pub fn render_deck(&self, job: &JobInput) -> Result<String, BackendError> {
-        let (law, s0, b, n) = law_params_mpa(&job.material);
-        let c = &job.control;
-        let ctx = serde_json::json!({
-            "label": job.label,
-            "e_mpa": num(job.material.e_pa() * 1e-6),
-            "nu": num(job.material.nu()),
-            "law": law,
-            "sigma0_mpa": num(s0),
-            "jc_b_mpa": num(b),
-            "jc_n": num(n),
-            "h_fine_mm": num(job.mesh.h_fine_m * 1e3),
-            "penalty_factor": num(c.penalty_factor),
-            "force_target_n": num(c.force_target_n),
-            "depth_max_mm": num(c.depth_max_m * 1e3),
-            "n_steps": c.n_steps,
-            "newton_rtol": num(c.newton_rtol),
-            "max_newton_its": c.max_newton_its,
-            "max_cutbacks": c.max_cutbacks,
-            "first_step_mm": num(c.first_step_m * 1e3),
-            "max_step_per_depth": num(c.max_step_per_depth),
-        });
-        render(DECK_TEMPLATE_NAME, DECK_TEMPLATE, &ctx)
+        render(DECK_TEMPLATE_NAME, DECK_TEMPLATE, &deck_context(job))
     }
 
     fn probe(&self, program: &str, args: &[&str]) -> Result<std::process::Output, BackendError> {

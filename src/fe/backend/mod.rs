@@ -457,6 +457,50 @@ pub fn contact_square_mm(job: &JobInput) -> (f64, bool) {
     (c_mm, c_mm < 0.98 * job.mesh.half_width_m * 1e3)
 }
 
+/// The tera context shared by every deck template (FreeFEM and both
+/// dolfinx decks): the job's label (printable and quote-free, because the
+/// decks quote it), material, mesh grading, contact face and control, with
+/// lengths in mm and stresses in MPa.
+pub fn deck_context(job: &JobInput) -> serde_json::Value {
+    let (law, s0, b, n) = law_params_mpa(&job.material);
+    let (c_mm, split_top) = contact_square_mm(job);
+    let c = &job.control;
+    let label: String = job
+        .label
+        .chars()
+        .map(|ch| {
+            if ch == '"' || ch == '\\' || ch.is_control() {
+                '_'
+            } else {
+                ch
+            }
+        })
+        .collect();
+    serde_json::json!({
+        "label": label,
+        "e_mpa": deck_num(job.material.e_pa() * 1e-6),
+        "nu": deck_num(job.material.nu()),
+        "law": law,
+        "sigma0_mpa": deck_num(s0),
+        "jc_b_mpa": deck_num(b),
+        "jc_n": deck_num(n),
+        "h_fine_mm": deck_num(job.mesh.h_fine_m * 1e3),
+        "grading": deck_num(job.mesh.grading),
+        "h_max_mm": deck_num(job.mesh.h_max_m * 1e3),
+        "penalty_factor": deck_num(c.penalty_factor),
+        "force_target_n": deck_num(c.force_target_n),
+        "depth_max_mm": deck_num(c.depth_max_m * 1e3),
+        "n_steps": c.n_steps,
+        "newton_rtol": deck_num(c.newton_rtol),
+        "max_newton_its": c.max_newton_its,
+        "max_cutbacks": c.max_cutbacks,
+        "first_step_mm": deck_num(c.first_step_m * 1e3),
+        "max_step_per_depth": deck_num(c.max_step_per_depth),
+        "split_top": split_top,
+        "contact_half_width_mm": deck_num(c_mm),
+    })
+}
+
 /// Renders the tera template `template` (named `name` in errors) from
 /// `ctx`, with tera's chain of causes in the message.
 pub fn render_template(
