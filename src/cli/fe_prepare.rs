@@ -5,8 +5,10 @@ use anyhow::{bail, Context};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use tribo::fe::levels::AccuracyLevel;
-use tribo::fe::prepare::{backend_by_name, prepare, PrepareOptions};
-use tribo::particle::support::{Persistence, SupportOptions};
+use tribo::fe::prepare::{backend_by_name, prepare_with_set, PrepareOptions};
+use tribo::particle::support::{
+    support_orientations_with, Persistence, SimplificationReport, SupportOptions,
+};
 use tribo::particle::Particle;
 
 /// Prepare FE jobs: every support orientation × {copper, steel}.
@@ -71,6 +73,10 @@ pub struct FePrepareArgs {
     #[arg(long)]
     pub force: bool,
 }
+
+/// The simplification report next to the manifest
+/// (`OUT/solver_decks/<particle>/<accuracy>-<solver>/`).
+pub const SIMPLIFICATION_FILE: &str = "simplification.json";
 
 /// Entries whose presence makes a folder a tribo project root.
 const PROJECT_MARKERS: [&str; 3] = ["solver_decks", "results", "scenes"];
@@ -166,8 +172,24 @@ pub fn run(args: FePrepareArgs) -> anyhow::Result<()> {
     opts.support.persistence = args.persistence;
     opts.support.max_pairs = args.max_pairs;
     opts.out_dir = args.out.clone();
-    let s = prepare(&particle, backend.as_ref(), &opts)?;
+    let (set, stats) = support_orientations_with(&particle, opts.extra_pairs, &opts.support);
+    let report = SimplificationReport::new(&set, &stats, opts.support.persistence);
+    let s = prepare_with_set(&particle, &set, backend.as_ref(), &opts)?;
     let m = &s.manifest;
+    let report_path = s
+        .manifest_path
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(SIMPLIFICATION_FILE);
+    let report_json = serde_json::json!({
+        "format": "tribo-support-simplification/1",
+        "particle_name": m.particle_name,
+        "particle_hash": m.particle_hash,
+        "h_max_m": m.h_max_m,
+        "simplification": report,
+    });
+    tribo::util::atomic_write_json(&report_path, &report_json)
+        .with_context(|| format!("writing {}", report_path.display()))?;
     let count = |k: &str| m.orientations.iter().filter(|o| o.kind == k).count();
     println!(
         "particle {} (hash {}…): h_p from {:.3} to {:.3} mm",
@@ -194,6 +216,7 @@ pub fn run(args: FePrepareArgs) -> anyhow::Result<()> {
         m.solver,
         m.solver_version
     );
+    println!("{}", report.summary_line());
     if s.cached_jobs > 0 {
         println!(
             "{} of {} jobs already have a cached result",
@@ -205,6 +228,7 @@ pub fn run(args: FePrepareArgs) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     println!("manifest: {}", s.manifest_path.display());
+    println!("simplification report: {}", report_path.display());
     println!("prepared in {:.2} s", s.wall_s);
     println!(
         "next: tribo fe-run --manifest {} --jobs 2",

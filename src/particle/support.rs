@@ -1120,6 +1120,98 @@ pub struct Simplification {
     pub smallest_kept_m: f64,
 }
 
+/// What the persistence simplification cost, in the terms `tribo
+/// fe-prepare` and a scene report it: the grid critical pairs found, how
+/// many were kept and merged, and the largest h_p error the merging costs
+/// (the largest persistence cancelled bounds the sup-norm distance of the
+/// simplified height function from h_p), in metres and as a fraction of
+/// max h_p.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimplificationReport {
+    /// The threshold as given (`auto`, `0.5%`, `5um`).
+    pub persistence: String,
+    /// Requested threshold, m.
+    pub threshold_m: f64,
+    /// Effective threshold, m (raised by the budget where `budget_bound`).
+    pub effective_threshold_m: f64,
+    /// Orientation budget, antipodal pairs.
+    pub max_pairs: usize,
+    /// Whether the budget (not the threshold) set the effective threshold.
+    pub budget_bound: bool,
+    /// Critical antipodal pairs found on the sample grid (max + min + saddle).
+    pub pairs_found: usize,
+    /// Critical antipodal pairs kept on the grid after simplification.
+    pub pairs_kept: usize,
+    /// Extremum–saddle pairs merged (cancelled).
+    pub pairs_merged: usize,
+    /// Antipodal pairs of the final orientation set (critical points after
+    /// refinement, extras not counted): 2 FE jobs each side, 4 per pair.
+    pub orientation_pairs: usize,
+    /// Largest h_p error the merging costs, m (the largest persistence
+    /// cancelled; 0 when nothing was merged).
+    pub largest_h_p_error_m: f64,
+    /// The same as a fraction of max h_p (0.01 = 1 %).
+    pub largest_h_p_error_fraction: f64,
+    /// Largest h_p interpolation error of the final set over the sample
+    /// grid, m (None when the set cannot be triangulated).
+    pub h_p_interpolation_error_m: Option<f64>,
+}
+
+impl SimplificationReport {
+    /// The report of a search ([`support_orientations_with`]) run with
+    /// threshold `persistence`.
+    pub fn new(set: &OrientationSet, stats: &SupportStats, persistence: Persistence) -> Self {
+        let s = &stats.simplification;
+        let critical = set.orientations.len() - set.n_extra;
+        SimplificationReport {
+            persistence: persistence.to_string(),
+            threshold_m: s.threshold_m,
+            effective_threshold_m: s.effective_threshold_m,
+            max_pairs: s.max_pairs,
+            budget_bound: s.budget_bound,
+            pairs_found: s.before.iter().sum(),
+            pairs_kept: s.after.iter().sum(),
+            pairs_merged: s.cancelled.len(),
+            orientation_pairs: critical / 2,
+            largest_h_p_error_m: s.largest_cancelled_m,
+            largest_h_p_error_fraction: if set.h_max_m > 0.0 {
+                s.largest_cancelled_m / set.h_max_m
+            } else {
+                0.0
+            },
+            h_p_interpolation_error_m: stats
+                .h_p_interp_error_m
+                .is_finite()
+                .then_some(stats.h_p_interp_error_m),
+        }
+    }
+
+    /// One line for the terminal.
+    pub fn summary_line(&self) -> String {
+        format!(
+            "support simplification (persistence {}{}, budget {} pairs): {} critical pairs found, \
+             {} kept, {} merged; largest h_p error {:.3} µm ({:.4} % of max h_p); \
+             {} orientation pairs",
+            self.persistence,
+            if self.budget_bound {
+                format!(
+                    ", raised to {:.3} µm by the budget",
+                    self.effective_threshold_m * 1e6
+                )
+            } else {
+                String::new()
+            },
+            self.max_pairs,
+            self.pairs_found,
+            self.pairs_kept,
+            self.pairs_merged,
+            self.largest_h_p_error_m * 1e6,
+            self.largest_h_p_error_fraction * 100.0,
+            self.orientation_pairs
+        )
+    }
+}
+
 /// A persistence pair on the antipodal quotient of the sample grid: an
 /// extremum class and the saddle class that kills it.
 #[derive(Debug, Clone, Copy)]

@@ -125,7 +125,18 @@ pub fn support_orientation_list(
     particle: &crate::particle::Particle,
     extra_pairs: usize,
 ) -> Vec<(Vector3<f64>, String, f64)> {
-    crate::particle::support::support_orientations(particle, extra_pairs)
+    support_orientation_list_with(particle, extra_pairs, &Default::default())
+}
+
+/// [`support_orientation_list`] with a given support search (persistence
+/// threshold, orientation budget: `[particle] persistence`, `max_pairs`).
+pub fn support_orientation_list_with(
+    particle: &crate::particle::Particle,
+    extra_pairs: usize,
+    opts: &crate::particle::support::SupportOptions,
+) -> Vec<(Vector3<f64>, String, f64)> {
+    crate::particle::support::support_orientations_with(particle, extra_pairs, opts)
+        .0
         .orientations
         .iter()
         .map(|s| {

@@ -213,6 +213,27 @@ pub(super) fn load_checked(
             )));
         }
     }
+    if scene.particle.sets_simplification() && library.provenance.source != "analytic" {
+        let opts = scene.particle.support_options();
+        let set = crate::particle::support::support_orientations_with(particle, 0, &opts).0;
+        let want = set.orientations.len() - set.n_extra;
+        let have = library
+            .orientations
+            .iter()
+            .filter(|o| o.kind != "extra")
+            .count();
+        if want != have {
+            return Err(mismatch(format!(
+                "it has {have} critical support orientations, the scene's simplification \
+                 (particle.persistence = {:?}, particle.max_pairs = {}) gives {want}; rerun \
+                 fe-prepare with --persistence {} --max-pairs {} and fe-run, or remove the keys",
+                opts.persistence.to_string(),
+                opts.max_pairs,
+                opts.persistence,
+                opts.max_pairs
+            )));
+        }
+    }
     let analytic = library.provenance.source == "analytic";
     let label = if analytic {
         format!("analytic (NOT FE): {}", path.display())

@@ -533,6 +533,7 @@ pub fn run_scene(
             "particle": particle.name,
             "particle_hash": particle.hash,
             "fe_orientations": fe_orientations(lib),
+            "support_simplification": support_simplification(&kinds[0].scene),
         },
         "dynamics": {
             "mean_fn_n": dyn_summary.fn_n.mean,
@@ -568,12 +569,25 @@ pub fn run_scene(
                 "library": k.library.label,
                 "analytic": k.library.analytic,
                 "interpolation": k.table.mode(),
+                "support_simplification": support_simplification(&k.scene),
             }))
             .collect::<Vec<_>>());
         summary["dynamics"]["kinds"] = serde_json::json!(dyn_summary.kinds);
     }
     crate::util::atomic_write_json(&p, &summary).map_err(io_err(&p))?;
     Ok(run)
+}
+
+/// The support-orientation simplification a one-kind scene plans its FE
+/// jobs (and builds an analytic library) with: `[particle] persistence`
+/// and `max_pairs`, defaults filled in.
+pub fn support_simplification(scene: &Scene) -> serde_json::Value {
+    let p = &scene.particle;
+    serde_json::json!({
+        "persistence": p.support_options().persistence.to_string(),
+        "max_pairs": p.max_pairs(),
+        "set_by_scene": p.sets_simplification(),
+    })
 }
 
 /// FE orientations behind a library: `provenance.details.fe_orientations`

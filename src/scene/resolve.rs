@@ -100,6 +100,12 @@ pub fn fe_commands(
     if !scene.fe.kinematics.is_small() {
         prepare.extend(["--kinematics".into(), scene.fe.kinematics.as_str().into()]);
     }
+    if let Some(p) = &scene.particle.persistence {
+        prepare.extend(["--persistence".into(), p.clone()]);
+    }
+    if let Some(n) = scene.particle.max_pairs {
+        prepare.extend(["--max-pairs".into(), n.to_string()]);
+    }
     let manifest = rooted(root, Path::new("solver_decks"))
         .join(crate::fe::prepare::folder_name(&particle.name))
         .join(format!("{}-{}", scene.fe.level, scene.fe.folder_solver()))
@@ -247,7 +253,11 @@ pub fn analytic_library(
             )
         }
         _ => {
-            let o = analytic::support_orientation_list(particle, scene.fe.extra_pairs);
+            let o = analytic::support_orientation_list_with(
+                particle,
+                scene.fe.extra_pairs,
+                &scene.particle.support_options(),
+            );
             (
                 analytic::mesh_supports(&particle.vertices_body_m, &o),
                 format!(

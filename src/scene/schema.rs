@@ -34,6 +34,15 @@ pub struct ParticleSpec {
     /// absent: every grain at the particle's own size.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub size: Option<SizeSpec>,
+    /// Persistence threshold of the support orientations (docs/model.md
+    /// §1.1), as `fe-prepare --persistence`: `"auto"`, `"0.5%"` of max h_p
+    /// or a length (`"5um"`); absent: `auto`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub persistence: Option<String>,
+    /// Orientation budget, antipodal pairs of critical points, as
+    /// `fe-prepare --max-pairs`; absent: 100.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_pairs: Option<usize>,
 }
 
 impl Default for ParticleSpec {
@@ -43,7 +52,47 @@ impl Default for ParticleSpec {
             path: None,
             radius_m: None,
             size: None,
+            persistence: None,
+            max_pairs: None,
         }
+    }
+}
+
+impl ParticleSpec {
+    /// The persistence threshold (`persistence`, default `auto`); the
+    /// error names the value and what is allowed.
+    pub fn persistence(&self) -> Result<crate::particle::support::Persistence, String> {
+        match &self.persistence {
+            None => Ok(crate::particle::support::Persistence::DEFAULT),
+            Some(s) => crate::particle::support::Persistence::parse(s),
+        }
+    }
+
+    /// The orientation budget (`max_pairs`, default
+    /// [`crate::particle::support::SupportOptions::DEFAULT_MAX_PAIRS`]).
+    pub fn max_pairs(&self) -> usize {
+        self.max_pairs
+            .unwrap_or(crate::particle::support::SupportOptions::DEFAULT_MAX_PAIRS)
+    }
+
+    /// The support-orientation search of this particle: default options
+    /// with its persistence threshold and orientation budget (an invalid
+    /// threshold, refused by [`super::Scene::validate`], falls back to the
+    /// default).
+    pub fn support_options(&self) -> crate::particle::support::SupportOptions {
+        crate::particle::support::SupportOptions {
+            persistence: self
+                .persistence()
+                .unwrap_or(crate::particle::support::Persistence::DEFAULT),
+            max_pairs: self.max_pairs(),
+            ..Default::default()
+        }
+    }
+
+    /// Whether the scene sets the simplification (`persistence` or
+    /// `max_pairs`) explicitly.
+    pub fn sets_simplification(&self) -> bool {
+        self.persistence.is_some() || self.max_pairs.is_some()
     }
 }
 
@@ -193,6 +242,13 @@ pub struct KindSpec {
     /// Size distribution of this kind.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub size: Option<SizeSpec>,
+    /// Persistence threshold of this kind's support orientations, as
+    /// `[particle] persistence`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub persistence: Option<String>,
+    /// Orientation budget of this kind, as `[particle] max_pairs`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_pairs: Option<usize>,
 }
 
 impl KindSpec {
@@ -208,6 +264,8 @@ impl KindSpec {
             path: self.path.clone(),
             radius_m: self.radius_m,
             size: self.size.clone(),
+            persistence: self.persistence.clone(),
+            max_pairs: self.max_pairs,
         }
     }
 }

@@ -163,6 +163,21 @@ impl Scene {
                 "only used with kind = \"mesh\"; remove it or set kind = \"mesh\"".into(),
             ));
         }
+        if let Err(reason) = self.particle.persistence() {
+            return Err(bad("particle.persistence", reason));
+        }
+        if let Some(n) = self.particle.max_pairs {
+            if let Err(e) = ranges::MAX_PAIRS.check_count_as("particle.max_pairs", n) {
+                return Err(bad(
+                    &e.key,
+                    format!(
+                        "{} is outside the allowed range {} (antipodal pairs of support \
+                         orientations, 4 FE jobs each)",
+                        e.value, e.range
+                    ),
+                ));
+            }
+        }
         if self.effects.contains(Effect::Hardening) && !self.effects.contains(Effect::Plasticity) {
             return Err(bad(
                 "effects",
