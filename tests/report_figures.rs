@@ -5,7 +5,6 @@
 
 use std::path::Path;
 use tribo::report::doe::{write_report, DesignFactors, RunRecord, RunSamples};
-use tribo::report::stats::Summary;
 use tribo::scene::pipeline::{run_scene, RunOptions};
 use tribo::scene::{Effect, EffectSet, Scene};
 
@@ -129,29 +128,15 @@ fn record(
     depth_um: f64,
     area: f64,
 ) -> RunRecord {
-    let s = Summary::of(&[1.0, 2.0]).unwrap();
+    let factors = DesignFactors {
+        n_particles: n,
+        v_t_m_per_s: v,
+        f_g_n: f,
+    };
     RunRecord {
-        scene: scene.into(),
-        seed,
-        factors: DesignFactors {
-            n_particles: n,
-            v_t_m_per_s: v,
-            f_g_n: f,
-        },
-        fn_n: s,
-        h0_m: s,
-        h0dot_m_per_s: s,
-        mean_fn_over_fg: 1.0,
-        momentum_relative_error: 0.0,
         max_depth_m: Some(depth_um * 1e-6),
         processed_fraction: Some(area),
-        steps_accepted: 1,
-        extrapolated_evaluations: 0,
-        wall_time_s: 0.0,
-        library: "analytic".into(),
-        interpolation: "paper".into(),
-        run_dir: String::new(),
-        sanity_flags: Vec::new(),
+        ..RunRecord::placeholder(scene, factors, seed)
     }
 }
 

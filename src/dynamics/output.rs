@@ -248,15 +248,13 @@ pub struct Summary {
 /// deterministic results files).
 pub const TIMINGS_FILE: &str = "timings.json";
 
-/// Builds the summary of a run.
-pub fn summary(result: &SimResult, provenance: RunProvenance) -> Summary {
+/// Per kind (only in a run with several kinds or a size distribution):
+/// counts, drawn sizes and the time-mean force of each kind over the
+/// statistics window.
+pub fn kind_summaries(result: &SimResult) -> Option<Vec<KindSummary>> {
     let ts = &result.timeseries;
     let i0 = result.stats_start_index.min(ts.t_s.len().saturating_sub(1));
-    let fn_s = stats_nonnegative(&ts.fn_n[i0..]);
-    let n_loaded_mean =
-        ts.n_loaded[i0..].iter().map(|&x| x as f64).sum::<f64>() / (ts.t_s.len() - i0) as f64;
-    let fg = result.config.f_g_n;
-    let kinds = result.mixture.as_ref().map(|m| {
+    result.mixture.as_ref().map(|m| {
         let means: Vec<f64> = m
             .fn_by_kind_n
             .iter()
@@ -280,7 +278,18 @@ pub fn summary(result: &SimResult, provenance: RunProvenance) -> Summary {
                 fn_share: if total > 0.0 { mean / total } else { 0.0 },
             })
             .collect()
-    });
+    })
+}
+
+/// Builds the summary of a run.
+pub fn summary(result: &SimResult, provenance: RunProvenance) -> Summary {
+    let ts = &result.timeseries;
+    let i0 = result.stats_start_index.min(ts.t_s.len().saturating_sub(1));
+    let fn_s = stats_nonnegative(&ts.fn_n[i0..]);
+    let n_loaded_mean =
+        ts.n_loaded[i0..].iter().map(|&x| x as f64).sum::<f64>() / (ts.t_s.len() - i0) as f64;
+    let fg = result.config.f_g_n;
+    let kinds = kind_summaries(result);
     Summary {
         kinds,
         format: "tribo-dynamics-summary/1".into(),

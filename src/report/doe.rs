@@ -113,6 +113,79 @@ pub struct RunRecord {
     /// message each; empty when every check passed.
     #[serde(default)]
     pub sanity_flags: Vec<String>,
+    /// Per particle kind, for a scene with several kinds (`[[particles]]`,
+    /// docs/model.md §5.3); empty (and not written) for one kind.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub kinds: Vec<KindRecord>,
+}
+
+impl RunRecord {
+    /// A record of `scene`, `factors` and `seed` with neutral numbers: F_N,
+    /// h0 and ḣ0 summaries of the samples [1, 2], mean F_N/F_g = 1, no
+    /// momentum error, no topography, one step, library `analytic`,
+    /// interpolation `paper`, no flags, one kind. For building reports in
+    /// tests and examples; set the fields a case needs with
+    /// `RunRecord { max_depth_m: …, ..RunRecord::placeholder(…) }`.
+    pub fn placeholder(scene: &str, factors: DesignFactors, seed: u64) -> RunRecord {
+        let s = Summary::of(&[1.0, 2.0]).unwrap_or(Summary::EMPTY);
+        RunRecord {
+            scene: scene.into(),
+            seed,
+            factors,
+            fn_n: s,
+            h0_m: s,
+            h0dot_m_per_s: s,
+            mean_fn_over_fg: 1.0,
+            momentum_relative_error: 0.0,
+            max_depth_m: None,
+            processed_fraction: None,
+            steps_accepted: 1,
+            extrapolated_evaluations: 0,
+            wall_time_s: 0.0,
+            library: "analytic".into(),
+            interpolation: "paper".into(),
+            run_dir: String::new(),
+            sanity_flags: Vec::new(),
+            kinds: Vec::new(),
+        }
+    }
+}
+
+/// One particle kind of a run with several kinds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KindRecord {
+    /// Kind name (`[[particles]] name`).
+    pub name: String,
+    /// Number fraction asked for.
+    pub fraction: f64,
+    /// Particles of this kind.
+    pub n_particles: usize,
+    /// Time-mean of this kind's Σ F_k over the statistics window, N.
+    pub mean_fn_n: f64,
+    /// Its share of the time-mean total F_N (the shares sum to 1).
+    pub fn_share: f64,
+    /// Mean drawn grain size (equivalent-volume diameter), m.
+    pub mean_size_m: f64,
+}
+
+impl KindRecord {
+    /// The records of a run's kind summaries; empty for fewer than two kinds.
+    pub fn from_summaries(kinds: Option<&[crate::dynamics::output::KindSummary]>) -> Vec<Self> {
+        match kinds {
+            Some(k) if k.len() > 1 => k
+                .iter()
+                .map(|k| KindRecord {
+                    name: k.name.clone(),
+                    fraction: k.fraction,
+                    n_particles: k.n_particles,
+                    mean_fn_n: k.mean_fn_n,
+                    fn_share: k.fn_share,
+                    mean_size_m: k.drawn_sizes.mean_m,
+                })
+                .collect(),
+            _ => Vec::new(),
+        }
+    }
 }
 
 fn paper_interpolation() -> String {
@@ -572,6 +645,29 @@ pub fn write_report(
         md,
         "## Invariants of each run\n\nOver a long run mean F_N/F_g → 1 and mean ḣ0 → 0; the momentum balance F_g + m2·Δż2/T = mean F_N holds exactly for the continuous model, so its error measures the integration.\n\n{inv}"
     );
+    if runs.iter().any(|r| !r.kinds.is_empty()) {
+        let _ = writeln!(
+            md,
+            "\n## Per particle kind\n\nEach kind's particles, mean drawn size and time-mean share of F_N (docs/model.md §5.3; the kinds' forces sum to F_N).\n\n\
+             | scene | seed | kind | fraction | particles | mean size / µm | mean F_N / N | share of F_N / % |\n|---|---|---|---|---|---|---|---|"
+        );
+        for r in runs {
+            for k in &r.kinds {
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {} | {} | {} | {:.2} | {:.4} | {:.3} |",
+                    r.scene,
+                    r.seed,
+                    k.name,
+                    fmt_value(k.fraction),
+                    k.n_particles,
+                    k.mean_size_m * 1e6,
+                    k.mean_fn_n,
+                    k.fn_share * 100.0
+                );
+            }
+        }
+    }
     crate::util::atomic_write(&files.report_md, md.as_bytes()).map_err(io(&files.report_md))?;
 
     let json = serde_json::json!({
@@ -606,11 +702,23 @@ pub fn runs_csv(runs: &[RunRecord]) -> String {
          h0_mean_m,h0_std_m,h0_min_m,h0_max_m,\
          h0dot_mean_m_per_s,h0dot_std_m_per_s,h0dot_min_m_per_s,h0dot_max_m_per_s,\
          mean_fn_over_fg,momentum_relative_error,max_depth_m,processed_fraction,\
-         steps_accepted,extrapolated_evaluations,library,interpolation,run_dir\n",
+         steps_accepted,extrapolated_evaluations,library,interpolation,run_dir",
     );
+    // Per-kind columns (scenes with several kinds only): the union of the
+    // kind names in order of first appearance.
+    let mut kind_names: Vec<&str> = Vec::new();
+    for k in runs.iter().flat_map(|r| &r.kinds) {
+        if !kind_names.contains(&k.name.as_str()) {
+            kind_names.push(&k.name);
+        }
+    }
+    for k in &kind_names {
+        let _ = write!(s, ",n_{k},mean_size_{k}_m,fn_{k}_mean_n,fn_{k}_share");
+    }
+    s.push('\n');
     let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:e}"));
     for r in runs {
-        let _ = writeln!(
+        let _ = write!(
             s,
             "{},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{},\"{}\",{},{}",
             r.scene,
@@ -643,6 +751,19 @@ pub fn runs_csv(runs: &[RunRecord]) -> String {
             r.interpolation,
             r.run_dir
         );
+        for name in &kind_names {
+            match r.kinds.iter().find(|k| k.name == *name) {
+                Some(k) => {
+                    let _ = write!(
+                        s,
+                        ",{},{:e},{:e},{:e}",
+                        k.n_particles, k.mean_size_m, k.mean_fn_n, k.fn_share
+                    );
+                }
+                None => s.push_str(",,,,"),
+            }
+        }
+        s.push('\n');
     }
     s
 }
@@ -1320,29 +1441,15 @@ mod tests {
     use super::*;
 
     fn rec(scene: &str, n: usize, v: f64, f: f64, seed: u64) -> RunRecord {
-        let s = Summary::of(&[1.0, 2.0]).unwrap();
+        let factors = DesignFactors {
+            n_particles: n,
+            v_t_m_per_s: v,
+            f_g_n: f,
+        };
         RunRecord {
-            scene: scene.into(),
-            seed,
-            factors: DesignFactors {
-                n_particles: n,
-                v_t_m_per_s: v,
-                f_g_n: f,
-            },
-            fn_n: s,
-            h0_m: s,
-            h0dot_m_per_s: s,
-            mean_fn_over_fg: 1.0,
-            momentum_relative_error: 0.0,
             max_depth_m: Some(seed as f64),
-            processed_fraction: None,
-            steps_accepted: 1,
-            extrapolated_evaluations: 0,
-            wall_time_s: 0.0,
             library: "x".into(),
-            interpolation: "paper".into(),
-            run_dir: String::new(),
-            sanity_flags: Vec::new(),
+            ..RunRecord::placeholder(scene, factors, seed)
         }
     }
 

@@ -326,28 +326,24 @@ mod tests {
     fn record_file_keeps_nan_and_every_bit() {
         let s = Summary::of(&[0.1, 0.2, 1.0 / 3.0]).unwrap();
         let nan = Summary::EMPTY;
+        let factors = DesignFactors {
+            n_particles: 5,
+            v_t_m_per_s: 0.12,
+            f_g_n: 300.0,
+        };
         let rec = RunRecord {
-            scene: "a".into(),
-            seed: 7,
-            factors: DesignFactors {
-                n_particles: 5,
-                v_t_m_per_s: 0.12,
-                f_g_n: 300.0,
-            },
             fn_n: nan,
             h0_m: s,
             h0dot_m_per_s: s,
             mean_fn_over_fg: f64::NAN,
             momentum_relative_error: 1.234_567_890_123_456_7e-17,
             max_depth_m: Some(2.5e-6),
-            processed_fraction: None,
             steps_accepted: 123,
-            extrapolated_evaluations: 0,
             wall_time_s: 1.5,
             library: "analytic: x".into(),
-            interpolation: "paper".into(),
             run_dir: "runs/a/seed-7".into(),
             sanity_flags: vec!["no particle touched the specimen".into()],
+            ..RunRecord::placeholder("a", factors, 7)
         };
         let smp = RunSamples {
             fn_n: vec![0.0, f64::NAN, 1e-300],

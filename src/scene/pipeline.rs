@@ -637,6 +637,9 @@ impl SceneRun {
             interpolation: self.interpolation.as_str().to_owned(),
             run_dir: run_dir.to_owned(),
             sanity_flags: crate::dynamics::output::sanity(&self.sim).messages(),
+            kinds: crate::report::doe::KindRecord::from_summaries(
+                crate::dynamics::output::kind_summaries(&self.sim).as_deref(),
+            ),
         };
         let samples = RunSamples {
             fn_n: RunSamples::thin(&ts.fn_n[i0..]),
