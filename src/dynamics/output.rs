@@ -717,6 +717,75 @@ const TRACE_COLOURS: [plotters::style::RGBColor; 5] = [
     plotters::style::RGBColor(230, 159, 0),
 ];
 
+/// A time-series chart.
+type TimeChart<'a, DB> = plotters::prelude::ChartContext<
+    'a,
+    DB,
+    plotters::prelude::Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+/// A chart over t ∈ [0, t_end] with the time-series panels' caption,
+/// margins and label areas.
+fn time_chart<'a, DB: plotters::prelude::DrawingBackend>(
+    area: &'a plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    caption: &str,
+    t_end: f64,
+    y: std::ops::Range<f64>,
+) -> Result<TimeChart<'a, DB>, String> {
+    use crate::report::plot::{msg, CAPTION_PX};
+    plotters::prelude::ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", CAPTION_PX))
+        .margin(12)
+        .x_label_area_size(60)
+        .y_label_area_size(110)
+        .build_cartesian_2d(0.0..t_end, y)
+        .map_err(msg)
+}
+
+/// The time-series panels' mesh: the t axis, `y_desc`, fonts and grid
+/// lines; the caller adds its y labels and draws.
+fn time_mesh<'c, 'a, DB: plotters::prelude::DrawingBackend>(
+    chart: &'c mut TimeChart<'a, DB>,
+    y_desc: &str,
+) -> plotters::chart::MeshStyle<
+    'a,
+    'c,
+    plotters::coord::types::RangedCoordf64,
+    plotters::coord::types::RangedCoordf64,
+    DB,
+> {
+    use crate::report::plot::{fmt_tick, AXIS_PX, TICK_PX};
+    use plotters::prelude::*;
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc("t / s")
+        .y_desc(y_desc)
+        .label_style(("sans-serif", TICK_PX))
+        .axis_desc_style(("sans-serif", AXIS_PX))
+        .light_line_style(TRANSPARENT)
+        .bold_line_style(BLACK.mix(0.12))
+        .x_label_formatter(&|v| fmt_tick(*v));
+    mesh
+}
+
+/// The time-series panels' legend (upper right, translucent box).
+fn draw_legend<'a, DB: plotters::prelude::DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+) -> Result<(), String> {
+    use crate::report::plot::{msg, NOTE_PX};
+    use plotters::prelude::*;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", NOTE_PX))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(msg)
+}
+
 impl crate::report::plot::Figure for TimeseriesFigure<'_> {
     fn size_px(&self) -> (u32, u32) {
         (1600, 2400)
@@ -727,7 +796,7 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
         root: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
     ) -> Result<(), String> {
         use crate::report::plot::{fmt_count_tick, fmt_tick, fmt_value, msg};
-        use crate::report::plot::{AXIS_PX, CAPTION_PX, NOTE_PX, TICK_PX, TITLE_PX};
+        use crate::report::plot::{NOTE_PX, TITLE_PX};
         use plotters::prelude::*;
         let result = self.result;
         let cfg = &result.config;
@@ -784,10 +853,6 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
                 BLACK.mix(0.5).stroke_width(2),
             )
         };
-        let label_font = ("sans-serif", TICK_PX);
-        let axis_font = ("sans-serif", AXIS_PX);
-        let caption_font = ("sans-serif", CAPTION_PX);
-        let note_font = ("sans-serif", NOTE_PX);
         let mut row = rows.iter();
 
         // F_N with F_g and the window mean.
@@ -795,22 +860,13 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
         let (lo, hi) = range(&fn_pts, true);
         let mean_fn = ts.fn_n[i0..].iter().sum::<f64>() / (n - i0).max(1) as f64;
         let area = row.next().ok_or("no panel")?;
-        let mut chart = ChartBuilder::on(area)
-            .caption("total normal force on the specimen F_N", caption_font)
-            .margin(12)
-            .x_label_area_size(60)
-            .y_label_area_size(110)
-            .build_cartesian_2d(0.0..t_end, lo..hi)
-            .map_err(msg)?;
-        chart
-            .configure_mesh()
-            .x_desc("t / s")
-            .y_desc("F_N / N")
-            .label_style(label_font)
-            .axis_desc_style(axis_font)
-            .light_line_style(TRANSPARENT)
-            .bold_line_style(BLACK.mix(0.12))
-            .x_label_formatter(&|v| fmt_tick(*v))
+        let mut chart = time_chart(
+            area,
+            "total normal force on the specimen F_N",
+            t_end,
+            lo..hi,
+        )?;
+        time_mesh(&mut chart, "F_N / N")
             .y_label_formatter(&|v| fmt_tick(*v))
             .draw()
             .map_err(msg)?;
@@ -892,14 +948,7 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
                     )
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(note_font)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(msg)?;
+        draw_legend(&mut chart)?;
 
         // Particle forces: the most loaded individually, the others as a band.
         if with_particles {
@@ -930,25 +979,13 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
                 .fold(0.0f64, f64::max)
                 .max(1e-9);
             let area = row.next().ok_or("no panel")?;
-            let mut chart = ChartBuilder::on(area)
-                .caption(
-                    "force of each particle on the specimen F_k = q·F_load",
-                    caption_font,
-                )
-                .margin(12)
-                .x_label_area_size(60)
-                .y_label_area_size(110)
-                .build_cartesian_2d(0.0..t_end, 0.0..all_hi * 1.05)
-                .map_err(msg)?;
-            chart
-                .configure_mesh()
-                .x_desc("t / s")
-                .y_desc("q·F_load / N")
-                .label_style(label_font)
-                .axis_desc_style(axis_font)
-                .light_line_style(TRANSPARENT)
-                .bold_line_style(BLACK.mix(0.12))
-                .x_label_formatter(&|v| fmt_tick(*v))
+            let mut chart = time_chart(
+                area,
+                "force of each particle on the specimen F_k = q·F_load",
+                t_end,
+                0.0..all_hi * 1.05,
+            )?;
+            time_mesh(&mut chart, "q·F_load / N")
                 .y_label_formatter(&|v| fmt_tick(*v))
                 .draw()
                 .map_err(msg)?;
@@ -984,14 +1021,7 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
                         PathElement::new(vec![(x, y), (x + 30, y)], c.stroke_width(3))
                     });
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(note_font)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
-                .map_err(msg)?;
+            draw_legend(&mut chart)?;
             let note = format!(
                 "{k_traced} most loaded particles by time-mean q·F_load; q = load/unload \
                  weight; sampled every {} output times",
@@ -1016,24 +1046,10 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
             ts.n_loaded[i0..].iter().map(|&x| x as f64).sum::<f64>() / (n - i0).max(1) as f64;
         let y_hi = nl_max + 1.0;
         let area = row.next().ok_or("no panel")?;
-        let mut chart = ChartBuilder::on(area)
-            .caption("loaded particles (F_load > 0)", caption_font)
-            .margin(12)
-            .x_label_area_size(60)
-            .y_label_area_size(110)
-            .build_cartesian_2d(0.0..t_end, 0.0..y_hi)
-            .map_err(msg)?;
+        let mut chart = time_chart(area, "loaded particles (F_load > 0)", t_end, 0.0..y_hi)?;
         let step = ((y_hi / 6.0).ceil()).max(1.0);
         let count_ticks = (y_hi / step).floor() as usize + 1;
-        chart
-            .configure_mesh()
-            .x_desc("t / s")
-            .y_desc("loaded particles")
-            .label_style(label_font)
-            .axis_desc_style(axis_font)
-            .light_line_style(TRANSPARENT)
-            .bold_line_style(BLACK.mix(0.12))
-            .x_label_formatter(&|v| fmt_tick(*v))
+        time_mesh(&mut chart, "loaded particles")
             .y_labels(count_ticks.max(2))
             .y_label_formatter(&|v| {
                 if (v / step).fract().abs() < 1e-9 {
@@ -1064,14 +1080,7 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
                 .draw_series(std::iter::once(window_line(0.0, y_hi)))
                 .map_err(msg)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(note_font)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(msg)?;
+        draw_legend(&mut chart)?;
 
         // h0 and ḣ0.
         type Row<'b> = (&'b str, &'b str, Vec<(f64, f64)>);
@@ -1086,22 +1095,8 @@ impl crate::report::plot::Figure for TimeseriesFigure<'_> {
         for (title, ylab, pts) in rows_hz {
             let (lo, hi) = range(&pts, false);
             let area = row.next().ok_or("no panel")?;
-            let mut chart = ChartBuilder::on(area)
-                .caption(title, caption_font)
-                .margin(12)
-                .x_label_area_size(60)
-                .y_label_area_size(110)
-                .build_cartesian_2d(0.0..t_end, lo..hi)
-                .map_err(msg)?;
-            chart
-                .configure_mesh()
-                .x_desc("t / s")
-                .y_desc(ylab)
-                .label_style(label_font)
-                .axis_desc_style(axis_font)
-                .light_line_style(TRANSPARENT)
-                .bold_line_style(BLACK.mix(0.12))
-                .x_label_formatter(&|v| fmt_tick(*v))
+            let mut chart = time_chart(area, title, t_end, lo..hi)?;
+            time_mesh(&mut chart, ylab)
                 .y_label_formatter(&|v| fmt_tick(*v))
                 .draw()
                 .map_err(msg)?;

@@ -43,8 +43,7 @@ pub fn sphere_manifest(root: &Path, backend: &FreeFem) -> PathBuf {
             let (mesh0, _) =
                 levels::mesh_and_control(AccuracyLevel::Draft, &material, a, 1.0, FORCE_N);
             let half = 1.5 * a;
-            let mut n = (2.0 * half / (mesh0.h_fine_m / 4.0)).ceil() as usize + 1;
-            n += 1 - n % 2;
+            let n = tribo::fe::prepare::heightfield_points(half, mesh0.h_fine_m / 4.0);
             let hf = tribo::fe::sphere::sphere_height_field(RADIUS_M, half, n);
             // Fully plastic estimate F = 3σ·2πRd, with a margin.
             let d_est = FORCE_N
