@@ -18,6 +18,12 @@
 //! entries ∂ż2'/∂z2, ∂ż2'/∂ż2, the Q row (= m2 times the ż2 row, so that the
 //! linear invariant `m2·ż2 − Q + m2·g·t` is conserved exactly by the
 //! scheme) and ∂Φ_k'/∂z2.
+//!
+//! A step works only on the state components listed in `idx` (z2, ż2, Q and
+//! the rolling angles of the particles under or at the footprint): the
+//! other rolling angles have f = 0 and a zero Jacobian row, so the step
+//! leaves them unchanged, and skipping them makes a step cost O(particles
+//! at the footprint) whatever the number of particles on the disc.
 
 /// γ of ROS2.
 pub const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
@@ -35,8 +41,9 @@ pub struct StructuredJacobian {
     pub dphi_dz: Vec<f64>,
 }
 
-/// Solves `(I − gh·J)·k = rhs` in place (gh = γ·τ). O(n), no allocation.
-pub fn solve_w(j: &StructuredJacobian, gh: f64, rhs: &mut [f64]) {
+/// Solves `(I − gh·J)·k = rhs` in place (gh = γ·τ) for the components
+/// `idx` (which start with 0, 1, 2). O(idx.len()), no allocation.
+pub fn solve_w(j: &StructuredJacobian, gh: f64, idx: &[usize], rhs: &mut [f64]) {
     let (a, b) = (j.dacc_dz_per_s2, j.dacc_dv_per_s);
     let (rz, rv) = (rhs[0], rhs[1]);
     let kv = (rv + gh * a * rz) / (1.0 - gh * b - gh * gh * a);
@@ -44,8 +51,8 @@ pub fn solve_w(j: &StructuredJacobian, gh: f64, rhs: &mut [f64]) {
     rhs[0] = kz;
     rhs[1] = kv;
     rhs[2] += gh * j.mass_kg * (a * kz + b * kv);
-    for (r, c) in rhs[3..].iter_mut().zip(&j.dphi_dz) {
-        *r += gh * c * kz;
+    for &i in &idx[3..] {
+        rhs[i] += gh * j.dphi_dz[i - 3] * kz;
     }
 }
 
@@ -69,11 +76,14 @@ impl Ros2Work {
 }
 
 /// One ROS2 step of size `tau` from `(t, y)` with `f0 = f(t, y)`; writes
-/// `y_new` and the error estimate `err`. `rhs(t, y, dy)` evaluates f.
+/// `y_new` and the error estimate `err` at the components `idx` (sorted,
+/// starting with 0, 1, 2; the others are neither read nor written).
+/// `rhs(t, y, dy)` evaluates f at least at `idx`.
 #[allow(clippy::too_many_arguments)]
 pub fn ros2_step<F>(
     t: f64,
     tau: f64,
+    idx: &[usize],
     y: &[f64],
     f0: &[f64],
     jac: &StructuredJacobian,
@@ -87,17 +97,19 @@ pub fn ros2_step<F>(
     let n = y.len();
     let gh = GAMMA * tau;
     let Ros2Work { k1, k2, ytmp } = work;
-    k1[..n].copy_from_slice(f0);
-    solve_w(jac, gh, &mut k1[..n]);
-    for i in 0..n {
+    for &i in idx {
+        k1[i] = f0[i];
+    }
+    solve_w(jac, gh, idx, &mut k1[..n]);
+    for &i in idx {
         ytmp[i] = y[i] + tau * k1[i];
     }
     rhs(t + tau, &ytmp[..n], &mut k2[..n]);
-    for i in 0..n {
+    for &i in idx {
         k2[i] -= 2.0 * k1[i];
     }
-    solve_w(jac, gh, &mut k2[..n]);
-    for i in 0..n {
+    solve_w(jac, gh, idx, &mut k2[..n]);
+    for &i in idx {
         y_new[i] = y[i] + tau * (1.5 * k1[i] + 0.5 * k2[i]);
         err[i] = 0.5 * tau * (k1[i] + k2[i]);
     }
@@ -147,7 +159,18 @@ mod tests {
             let t = i as f64 * tau;
             let r = rhs;
             r(t, &y, &mut f);
-            ros2_step(t, tau, &y, &f, &jac, &mut work, &mut yn, &mut e, rhs);
+            ros2_step(
+                t,
+                tau,
+                &[0, 1, 2, 3],
+                &y,
+                &f,
+                &jac,
+                &mut work,
+                &mut yn,
+                &mut e,
+                rhs,
+            );
             y.copy_from_slice(&yn);
         }
         // Linear invariant v − Q stays exactly 0 (consistent Q row).
@@ -189,6 +212,7 @@ mod tests {
         ros2_step(
             0.0,
             1e-2,
+            &[0, 1, 2],
             &y,
             &f,
             &jac,

@@ -85,9 +85,11 @@ impl Model<'_> {
         y1: &mut [f64],
         err: &mut [f64],
     ) -> f64 {
-        ros2_step(t, tau_s, y, f0, jac, work, y1, err, |tt, yy, dd| {
+        let idx = std::mem::take(&mut self.state_idx);
+        ros2_step(t, tau_s, &idx, y, f0, jac, work, y1, err, |tt, yy, dd| {
             self.rhs(tt, yy, dd, None)
         });
+        self.state_idx = idx;
         error_norm(self, y, y1, err, self.cfg.rtol)
     }
 
@@ -223,7 +225,6 @@ impl Model<'_> {
     ) {
         if self.slots[k].st.motion == Motion::Held {
             self.release_held(k, t, y);
-            self.rebuild_lists();
             self.rhs(t, y, f, Some(lin));
         } else {
             let p = self.flip_contact(k, t, y);
@@ -246,8 +247,9 @@ impl Model<'_> {
         self.c = counters;
         // |a − b| ≤ 1e-9·(|a| + |b|) + abs.
         let close = |a: f64, b: f64, abs: f64| (a - b).abs() <= 1e-9 * (a.abs() + b.abs()) + abs;
-        for (i, (a, b)) in f.iter().zip(&f_full).enumerate() {
-            assert!(close(*a, *b, 1e-12), "patched rhs[{i}] = {a:e}, full {b:e}");
+        for &i in &self.state_idx {
+            let (a, b) = (f[i], f_full[i]);
+            assert!(close(a, b, 1e-12), "patched rhs[{i}] = {a:e}, full {b:e}");
         }
         let (j, jf) = (&lin.jac, &lin_full.jac);
         assert!(close(j.dacc_dz_per_s2, jf.dacc_dz_per_s2, 1e-6));

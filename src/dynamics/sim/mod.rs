@@ -454,6 +454,9 @@ pub fn simulate_mixture(
         slots: Vec::with_capacity(n),
         active: Vec::with_capacity(n),
         held: Vec::with_capacity(n),
+        listed: Vec::with_capacity(n),
+        state_idx: Vec::with_capacity(n + 3),
+        queue: std::collections::BinaryHeap::with_capacity(2 * n),
         c: Counters {
             min_step_s: f64::INFINITY,
             ..Default::default()
@@ -570,11 +573,7 @@ pub fn simulate_mixture(
     let v0 = y[1];
     while t < t_end {
         // Next scheduled positional event.
-        let t_pos = model
-            .slots
-            .iter()
-            .map(|s| s.st.next_event_t_s)
-            .fold(f64::INFINITY, f64::min);
+        let t_pos = model.next_positional_t();
         let mut step = tau.min(h_max);
         let mut hits_pos = false;
         if t + step >= t_pos - 1e-13 {
@@ -664,7 +663,7 @@ pub fn simulate_mixture(
                 out.sample(&mut model, t, &y, &y1, &f0, &f1, s2, te);
                 accept(&mut model, s2);
                 t = te;
-                y.copy_from_slice(&y1);
+                copy_listed(&model.state_idx, &y1, &mut y);
                 check_above_disc(t, &y, config)?;
                 std::mem::swap(&mut f0, &mut f1);
                 std::mem::swap(&mut lin0, &mut lin1);
@@ -677,7 +676,7 @@ pub fn simulate_mixture(
         out.sample(&mut model, t, &y, &y1, &f0, &f1, step, t1);
         accept(&mut model, step);
         t = t1;
-        y.copy_from_slice(&y1);
+        copy_listed(&model.state_idx, &y1, &mut y);
         check_above_disc(t, &y, config)?;
         std::mem::swap(&mut f0, &mut f1);
         std::mem::swap(&mut lin0, &mut lin1);
@@ -686,10 +685,9 @@ pub fn simulate_mixture(
         }
         if hits_pos {
             process_positional(&mut model, t, &mut y);
-            model.rebuild_lists();
             model.rhs(t, &y, &mut f0, Some(&mut lin0));
         }
-        if y.iter().any(|x| !x.is_finite()) {
+        if model.state_idx.iter().any(|&i| !y[i].is_finite()) {
             return Err(DynamicsError::Integrator {
                 t_s: t,
                 reason: "non-finite state".into(),
@@ -765,21 +763,27 @@ fn accept(model: &mut Model, step: f64) {
     model.c.max_step_s = model.c.max_step_s.max(step);
 }
 
+/// `dst[i] = src[i]` for the state components a step works on.
+fn copy_listed(idx: &[usize], src: &[f64], dst: &mut [f64]) {
+    for &i in idx {
+        dst[i] = src[i];
+    }
+}
+
 fn process_positional(model: &mut Model, t: f64, y: &mut [f64]) {
-    // Process every particle whose event is due (several may coincide).
+    // Process every particle whose event is due (several may coincide), in
+    // rounds of increasing k; an event that falls due again at t (entry and
+    // exit at one instant) waits for the next round.
+    let mut due = Vec::new();
     for _ in 0..4 {
-        let mut any = false;
-        for k in 0..model.n() {
-            if model.slots[k].st.next_event_t_s <= t + 1e-13 * (1.0 + t) {
-                model.positional_event(k, t, y);
-                any = true;
-            }
-        }
-        if !any {
+        model.pop_due(t + 1e-13 * (1.0 + t), &mut due);
+        if due.is_empty() {
             break;
         }
+        for &k in &due {
+            model.positional_event(k, t, y);
+        }
     }
-    model.rebuild_lists();
 }
 
 /// Max-norm of the error scaled by the tolerances (Q is excluded: its error
@@ -796,7 +800,7 @@ fn error_norm(model: &Model, y0: &[f64], y1: &[f64], err: &[f64], rtol: f64) -> 
             e = e.max(err[3 + k].abs() / s);
         }
     }
-    if !e.is_finite() || y1.iter().any(|x| !x.is_finite()) {
+    if !e.is_finite() || model.state_idx.iter().any(|&i| !y1[i].is_finite()) {
         return f64::INFINITY;
     }
     e

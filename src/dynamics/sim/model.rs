@@ -9,6 +9,8 @@ use crate::dynamics::integrator::StructuredJacobian;
 use crate::dynamics::particles::{draw_rotation, sample_radius_eq4, Motion, ParticleState, Sector};
 use crate::dynamics::tribometer::{EntryEdge, Tribometer};
 use rand::Rng;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum PosEvent {
@@ -81,8 +83,18 @@ pub(super) struct Model<'a> {
     pub(super) g: f64,
     pub(super) omega_l: f64,
     pub(super) slots: Vec<Slot>,
+    /// Particles under the footprint and free to move, increasing k.
     pub(super) active: Vec<usize>,
+    /// Particles held at the inlet edge, increasing k.
     pub(super) held: Vec<usize>,
+    /// `active` ∪ `held`, increasing k.
+    pub(super) listed: Vec<usize>,
+    /// The state components a step works on: 0, 1, 2 and 3 + k for k in `listed`.
+    pub(super) state_idx: Vec<usize>,
+    /// Scheduled positional events (time bits, particle), earliest first;
+    /// an entry is current while it matches the slot's `next_event_t_s`
+    /// (rescheduling pushes a new entry and leaves the old one to be skipped).
+    pub(super) queue: BinaryHeap<Reverse<(u64, usize)>>,
     pub(super) c: Counters,
 }
 
@@ -98,6 +110,7 @@ impl<'a> Model<'a> {
         self.kinds[s.kind].table.scaled(s.scale)
     }
 
+    /// Builds the particle lists from every slot (at the start).
     pub(super) fn rebuild_lists(&mut self) {
         self.active.clear();
         self.held.clear();
@@ -108,6 +121,71 @@ impl<'a> Model<'a> {
                 self.active.push(k);
             }
         }
+        self.rebuild_listed();
+    }
+
+    fn rebuild_listed(&mut self) {
+        self.listed.clear();
+        let (a, h) = (&self.active, &self.held);
+        let (mut i, mut j) = (0, 0);
+        while i < a.len() || j < h.len() {
+            if j == h.len() || (i < a.len() && a[i] < h[j]) {
+                self.listed.push(a[i]);
+                i += 1;
+            } else {
+                self.listed.push(h[j]);
+                j += 1;
+            }
+        }
+        self.state_idx.clear();
+        self.state_idx.extend([0, 1, 2]);
+        self.state_idx.extend(self.listed.iter().map(|k| 3 + k));
+    }
+
+    /// Brings particle k's list membership up to date after a change of
+    /// its motion type or footprint state: O(particles at the footprint).
+    pub(super) fn refresh_membership(&mut self, k: usize) {
+        let s = &self.slots[k].st;
+        let (in_held, in_active) = (
+            s.motion == Motion::Held,
+            s.motion != Motion::Held && s.in_footprint,
+        );
+        let mut changed = sorted_set(&mut self.held, k, in_held);
+        changed |= sorted_set(&mut self.active, k, in_active);
+        if changed {
+            self.rebuild_listed();
+        }
+    }
+
+    /// The time of the earliest scheduled positional event, s (∞: none).
+    pub(super) fn next_positional_t(&mut self) -> f64 {
+        while let Some(&Reverse((bits, k))) = self.queue.peek() {
+            if self.slots[k].st.next_event_t_s.to_bits() == bits {
+                return f64::from_bits(bits);
+            }
+            self.queue.pop();
+        }
+        f64::INFINITY
+    }
+
+    /// Removes and returns, in increasing k, every particle whose scheduled
+    /// positional event is due at or before `t_s`.
+    pub(super) fn pop_due(&mut self, t_s: f64, due: &mut Vec<usize>) {
+        due.clear();
+        while let Some(&Reverse((bits, k))) = self.queue.peek() {
+            let te = f64::from_bits(bits);
+            if self.slots[k].st.next_event_t_s.to_bits() != bits {
+                self.queue.pop();
+                continue;
+            }
+            if te > t_s {
+                break;
+            }
+            self.queue.pop();
+            due.push(k);
+        }
+        due.sort_unstable();
+        due.dedup();
     }
 
     /// Force of active or held particle k at time t (Eq. 2 weighting, §1.4
@@ -165,6 +243,9 @@ impl<'a> Model<'a> {
 
     /// Right-hand side of Eq. 3 (+ Q and rolling angles); fills the
     /// Jacobian and the event clearances of `lin` when given.
+    /// Only the components of the listed particles are written: the
+    /// others (f = 0, no Jacobian entry) are never read (see
+    /// [`crate::dynamics::integrator`]).
     pub(super) fn rhs(
         &mut self,
         t: f64,
@@ -174,14 +255,6 @@ impl<'a> Model<'a> {
     ) {
         self.c.rhs_evaluations += 1;
         let (z2, v) = (y[0], y[1]);
-        for d in dy[3..].iter_mut() {
-            *d = 0.0;
-        }
-        if let Some(l) = lin.as_deref_mut() {
-            for d in l.jac.dphi_dz.iter_mut() {
-                *d = 0.0;
-            }
-        }
         let (mut f_n, mut a, mut b) = (0.0, 0.0, 0.0);
         let n_active = self.active.len();
         for i in 0..n_active + self.held.len() {
@@ -267,7 +340,12 @@ impl<'a> Model<'a> {
             }
         }
         s.next_kind = kind;
-        s.st.next_event_t_s = t + ((target - theta) / w).max(0.0);
+        let te = t + ((target - theta) / w).max(0.0);
+        s.st.next_event_t_s = te;
+        if te.is_finite() {
+            // Times are ≥ 0, so their bit patterns sort like the numbers.
+            self.queue.push(Reverse((te.to_bits(), k)));
+        }
     }
 
     /// Re-anchors particle k at time t (folds the rolling angle into the
@@ -334,6 +412,7 @@ impl<'a> Model<'a> {
         self.slots[k].st.in_footprint = true;
         self.c.inlet_releases += 1;
         self.schedule(k, t);
+        self.refresh_membership(k);
     }
 
     /// Processes particle k's scheduled positional event at time t.
@@ -424,6 +503,7 @@ impl<'a> Model<'a> {
             }
         }
         self.schedule(k, t);
+        self.refresh_membership(k);
     }
 
     /// Sets in_footprint / current / next_interval from θ(t).
@@ -445,5 +525,21 @@ impl<'a> Model<'a> {
                 break;
             }
         }
+    }
+}
+
+/// Puts `k` into (`member`) or out of the increasing list `v`; true when
+/// that changed `v`.
+fn sorted_set(v: &mut Vec<usize>, k: usize, member: bool) -> bool {
+    match (v.binary_search(&k), member) {
+        (Err(i), true) => {
+            v.insert(i, k);
+            true
+        }
+        (Ok(i), false) => {
+            v.remove(i);
+            true
+        }
+        _ => false,
     }
 }

@@ -91,7 +91,7 @@ impl Outputs {
             } else {
                 0.0
             };
-            for i in 0..self.yi.len() {
+            for &i in &model.state_idx {
                 self.yi[i] = hermite(s, step, y0[i], f0[i], y1[i], f1[i]);
             }
             let (z2, v) = (self.yi[0], self.yi[1]);
@@ -101,10 +101,20 @@ impl Outputs {
             for x in self.fn_kind_now.iter_mut() {
                 *x = 0.0;
             }
-            for k in 0..model.n() {
-                let phi = self.yi[3 + k];
+            // Without histories only the listed particles (under or held at
+            // the footprint) contribute; the others add exact zeros to every
+            // sum, so both loops give the same numbers.
+            let n_loop = if record {
+                model.n()
+            } else {
+                model.listed.len()
+            };
+            for j in 0..n_loop {
+                let k = if record { j } else { model.listed[j] };
                 let active =
                     model.slots[k].st.in_footprint || model.slots[k].st.motion == Motion::Held;
+                // A particle off the footprint is never rolling: its angle is unused.
+                let phi = if active { self.yi[3 + k] } else { 0.0 };
                 let (p, dz2, extra) = if active {
                     let p = model.particle_force(k, to, z2, v, phi);
                     let (dz2, ex2) = if p.f_load_n > 0.0 {
