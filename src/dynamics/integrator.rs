@@ -65,6 +65,12 @@ pub struct Ros2Work {
 }
 
 impl Ros2Work {
+    /// z2 (component 0) of the second stage's argument `y + τ·k1` of the
+    /// last step, m.
+    pub fn stage_z2_m(&self) -> f64 {
+        self.ytmp[0]
+    }
+
     /// Buffers for an n-dimensional state.
     pub fn new(n: usize) -> Self {
         Ros2Work {

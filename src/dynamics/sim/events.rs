@@ -3,7 +3,7 @@
 
 use super::model::{Linearisation, Model};
 use super::{error_norm, EVENT_TOL_M};
-use crate::dynamics::integrator::{hermite, ros2_step, Ros2Work, StructuredJacobian};
+use crate::dynamics::integrator::{hermite, ros2_step, Ros2Work};
 use crate::dynamics::particles::Motion;
 
 /// The two ends of an accepted step: the data of its cubic Hermite
@@ -70,26 +70,82 @@ pub(super) fn clearance_extremum(
         .max_by(|a, b| (sign * a.1).total_cmp(&(sign * b.1)))
 }
 
+/// The smallest value over s ∈ [0, 1] of the cubic Hermite interpolant of
+/// z2 (values `z0`, `z1`, slopes `v0`, `v1`, step `tau_s`), m.
+fn hermite_min(tau_s: f64, z0: f64, v0: f64, z1: f64, v1: f64) -> f64 {
+    let dz = z1 - z0;
+    let a3 = -2.0 * dz + tau_s * (v0 + v1);
+    let a2 = 3.0 * dz - tau_s * (2.0 * v0 + v1);
+    let a1 = tau_s * v0;
+    let mut m = z0.min(z1);
+    // Roots of 3a3·s² + 2a2·s + a1 (or of the linear 2a2·s + a1).
+    let mut check = |s: f64| {
+        if s > 0.0 && s < 1.0 {
+            m = m.min(hermite(s, tau_s, z0, v0, z1, v1));
+        }
+    };
+    if a3 == 0.0 {
+        if a2 != 0.0 {
+            check(-a1 / (2.0 * a2));
+        }
+    } else {
+        let disc = a2 * a2 - 3.0 * a3 * a1;
+        if disc >= 0.0 {
+            let r = disc.sqrt();
+            check((-a2 + r) / (3.0 * a3));
+            check((-a2 - r) / (3.0 * a3));
+        }
+    }
+    m
+}
+
 impl Model<'_> {
     /// One ROS2 trial step of size `tau_s` from `(t, y)`: writes `y1` and
     /// the error estimate `err`, returns the scaled error norm (≤ 1: accept).
+    ///
+    /// The step is taken on the awake particles; if the z2 it visits (the
+    /// stage value and the interpolant over the step, with a relative
+    /// rounding margin) reaches an asleep particle's zero-force height,
+    /// those particles are woken (patching `f0`, `lin0`) and the step is
+    /// retaken, so the accepted step is the one all particles would give.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn trial_step(
         &mut self,
         t: f64,
         tau_s: f64,
         y: &[f64],
-        f0: &[f64],
-        jac: &StructuredJacobian,
+        f0: &mut [f64],
+        lin0: &mut Linearisation,
         work: &mut Ros2Work,
         y1: &mut [f64],
         err: &mut [f64],
     ) -> f64 {
-        let idx = std::mem::take(&mut self.state_idx);
-        ros2_step(t, tau_s, &idx, y, f0, jac, work, y1, err, |tt, yy, dd| {
-            self.rhs(tt, yy, dd, None)
-        });
-        self.state_idx = idx;
+        loop {
+            let idx = std::mem::take(&mut self.state_idx);
+            ros2_step(
+                t,
+                tau_s,
+                &idx,
+                y,
+                f0,
+                &lin0.jac,
+                work,
+                y1,
+                err,
+                |tt, yy, dd| self.rhs(tt, yy, dd, None),
+            );
+            self.state_idx = idx;
+            let tallest = self.tallest_sleeper_m();
+            if tallest == f64::NEG_INFINITY {
+                break;
+            }
+            let z_low = hermite_min(tau_s, y[0], y[1], y1[0], y1[1]).min(work.stage_z2_m());
+            let z_low = z_low - (1e-9 * z_low.abs() + 1e-12);
+            // NaN: the step fails anyway (error norm ∞), nothing to wake.
+            if !(z_low <= tallest) || !self.wake_down_to(z_low, t, y, f0, lin0) {
+                break;
+            }
+        }
         error_norm(self, y, y1, err, self.cfg.rtol)
     }
 

@@ -454,6 +454,8 @@ pub fn simulate_mixture(
         slots: Vec::with_capacity(n),
         active: Vec::with_capacity(n),
         held: Vec::with_capacity(n),
+        awake: Vec::with_capacity(n),
+        sleepers: std::collections::BinaryHeap::with_capacity(n),
         listed: Vec::with_capacity(n),
         state_idx: Vec::with_capacity(n + 3),
         queue: std::collections::BinaryHeap::with_capacity(2 * n),
@@ -511,6 +513,7 @@ pub fn simulate_mixture(
             next_kind: PosEvent::None,
             next_interval: 0,
             current: None,
+            asleep: false,
         });
         model.set_motion(k, Motion::Carried);
         model.locate(k, 0.0);
@@ -598,7 +601,10 @@ pub fn simulate_mixture(
                 reason: format!("step size underflow ({step:e} s)"),
             });
         }
-        let e = model.trial_step(t, step, &y, &f0, &lin0.jac, &mut work, &mut y1, &mut err);
+        model.sleep_pass(t, &y, &mut f0, &mut lin0, step);
+        let e = model.trial_step(
+            t, step, &y, &mut f0, &mut lin0, &mut work, &mut y1, &mut err,
+        );
         if !(e <= 1.0) {
             model.c.steps_rejected += 1;
             let fac = if e.is_finite() {
@@ -619,7 +625,7 @@ pub fn simulate_mixture(
         model.rhs(t1, &y1, &mut f1, Some(&mut lin1));
         // Contact / hold events inside the step: the earliest one.
         flagged.clear();
-        flagged.extend(model.active.iter().chain(model.held.iter()).copied());
+        flagged.extend(model.listed.iter().copied());
         let mut first: Option<(f64, usize)> = None;
         {
             let ends = StepEnds {
@@ -652,7 +658,8 @@ pub fn simulate_mixture(
             if te < t1 - 1e-13 * (1.0 + t) {
                 // Retake the step up to the event.
                 let s2 = te - t;
-                let e2 = model.trial_step(t, s2, &y, &f0, &lin0.jac, &mut work, &mut y1, &mut err);
+                let e2 =
+                    model.trial_step(t, s2, &y, &mut f0, &mut lin0, &mut work, &mut y1, &mut err);
                 if !(e2 <= 1.0) {
                     model.c.steps_rejected += 1;
                     tau = 0.5 * s2;

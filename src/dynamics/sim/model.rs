@@ -35,6 +35,9 @@ pub(super) struct Slot {
     pub(super) next_interval: usize,
     /// The interval the particle is in (or held at).
     pub(super) current: Option<usize>,
+    /// Under the footprint, carried and too short to touch over the current
+    /// step (see [`Model::sleep_pass`]): not evaluated.
+    pub(super) asleep: bool,
 }
 
 /// Result of one particle's force evaluation.
@@ -87,7 +90,13 @@ pub(super) struct Model<'a> {
     pub(super) active: Vec<usize>,
     /// Particles held at the inlet edge, increasing k.
     pub(super) held: Vec<usize>,
-    /// `active` ∪ `held`, increasing k.
+    /// The active particles that are evaluated (not asleep), increasing k.
+    pub(super) awake: Vec<usize>,
+    /// Asleep active particles by zero-force height (h*(0) bits, k), the
+    /// tallest first; an entry is current while the slot is asleep with
+    /// that height.
+    pub(super) sleepers: BinaryHeap<(u64, usize)>,
+    /// The evaluated particles `awake` ∪ `held`, increasing k.
     pub(super) listed: Vec<usize>,
     /// The state components a step works on: 0, 1, 2 and 3 + k for k in `listed`.
     pub(super) state_idx: Vec<usize>,
@@ -121,12 +130,17 @@ impl<'a> Model<'a> {
                 self.active.push(k);
             }
         }
+        for s in self.slots.iter_mut() {
+            s.asleep = false;
+        }
+        self.sleepers.clear();
+        self.awake.clone_from(&self.active);
         self.rebuild_listed();
     }
 
     fn rebuild_listed(&mut self) {
         self.listed.clear();
-        let (a, h) = (&self.active, &self.held);
+        let (a, h) = (&self.awake, &self.held);
         let (mut i, mut j) = (0, 0);
         while i < a.len() || j < h.len() {
             if j == h.len() || (i < a.len() && a[i] < h[j]) {
@@ -152,7 +166,92 @@ impl<'a> Model<'a> {
         );
         let mut changed = sorted_set(&mut self.held, k, in_held);
         changed |= sorted_set(&mut self.active, k, in_active);
+        // A particle that changed state is evaluated until the next sleep pass.
+        self.slots[k].asleep = false;
+        changed |= sorted_set(&mut self.awake, k, in_active);
         if changed {
+            self.rebuild_listed();
+        }
+    }
+
+    /// The tallest asleep particle's zero-force height, m (−∞: none).
+    pub(super) fn tallest_sleeper_m(&mut self) -> f64 {
+        while let Some(&(bits, k)) = self.sleepers.peek() {
+            let s = &self.slots[k];
+            if s.asleep && s.h0_m.to_bits() == bits {
+                return s.h0_m;
+            }
+            self.sleepers.pop();
+        }
+        f64::NEG_INFINITY
+    }
+
+    /// Wakes every asleep particle with h*(0) ≥ `z2_m` at the step start
+    /// (t, y): its f and Jacobian entries are 0 (it is carried) and its event
+    /// clearance is evaluated. Returns whether any woke.
+    pub(super) fn wake_down_to(
+        &mut self,
+        z2_m: f64,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        lin: &mut Linearisation,
+    ) -> bool {
+        let mut woke = false;
+        while self.tallest_sleeper_m() >= z2_m {
+            let (_, k) = self.sleepers.pop().expect("a current sleeper");
+            self.slots[k].asleep = false;
+            sorted_set(&mut self.awake, k, true);
+            let p = self.particle_force(k, t, y[0], y[1], y[3 + k]);
+            f[3 + k] = p.phi_dot;
+            lin.jac.dphi_dz[k] = p.dphi_dz;
+            lin.clearance_m[k] = p.clearance_m;
+            woke = true;
+        }
+        if woke {
+            self.rebuild_listed();
+        }
+        woke
+    }
+
+    /// Before a step of size `tau_s` from (t, y): puts to sleep the awake
+    /// carried particles under the footprint whose zero-force height lies
+    /// well below the gap, and wakes the asleep ones that the gap may reach.
+    ///
+    /// The gap at a particle is z2 plus a chamfer rise ≥ 0, so a carried
+    /// particle with h*(0) below every z2 the step evaluates carries no
+    /// force and has no contact event in it: leaving it out changes no
+    /// number of the run (the sums lose exact zeros). The margin is a guess
+    /// from the step start (`2·|ż2|·τ + |z̈2|·τ²`); [`Model::trial_step`]
+    /// checks the z2 the step actually visits and retakes it with more
+    /// particles awake when a sleeper could have been reached.
+    pub(super) fn sleep_pass(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        lin: &mut Linearisation,
+        tau_s: f64,
+    ) {
+        let (z2, v, acc) = (y[0], y[1], f[1]);
+        let margin = 2.0 * v.abs() * tau_s + acc.abs() * tau_s * tau_s + 1e-9 * z2.abs();
+        let wake_at = z2 - margin;
+        self.wake_down_to(wake_at, t, y, f, lin);
+        // Sleep only clearly below the wake level (no churn).
+        let sleep_below = wake_at - margin;
+        let before = self.awake.len();
+        let (slots, sleepers) = (&mut self.slots, &mut self.sleepers);
+        self.awake.retain(|&k| {
+            let s = &mut slots[k];
+            if s.st.motion == Motion::Carried && s.h0_m < sleep_below {
+                s.asleep = true;
+                sleepers.push((s.h0_m.to_bits(), k));
+                false
+            } else {
+                true
+            }
+        });
+        if self.awake.len() != before {
             self.rebuild_listed();
         }
     }
@@ -256,11 +355,11 @@ impl<'a> Model<'a> {
         self.c.rhs_evaluations += 1;
         let (z2, v) = (y[0], y[1]);
         let (mut f_n, mut a, mut b) = (0.0, 0.0, 0.0);
-        let n_active = self.active.len();
+        let n_active = self.awake.len();
         for i in 0..n_active + self.held.len() {
             // Held particles carry load too (module docs, "inlet hold").
             let k = if i < n_active {
-                self.active[i]
+                self.awake[i]
             } else {
                 self.held[i - n_active]
             };

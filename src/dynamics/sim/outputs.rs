@@ -101,9 +101,10 @@ impl Outputs {
             for x in self.fn_kind_now.iter_mut() {
                 *x = 0.0;
             }
-            // Without histories only the listed particles (under or held at
-            // the footprint) contribute; the others add exact zeros to every
-            // sum, so both loops give the same numbers.
+            // Without histories only the evaluated particles (awake under the
+            // footprint or held) contribute; the others add exact zeros to
+            // every sum (an asleep particle is carried and below the gap over
+            // the whole step), so both loops give the same numbers.
             let n_loop = if record {
                 model.n()
             } else {
@@ -113,8 +114,13 @@ impl Outputs {
                 let k = if record { j } else { model.listed[j] };
                 let active =
                     model.slots[k].st.in_footprint || model.slots[k].st.motion == Motion::Held;
-                // A particle off the footprint is never rolling: its angle is unused.
-                let phi = if active { self.yi[3 + k] } else { 0.0 };
+                // A particle off the footprint or asleep is carried: its
+                // rolling angle is unused.
+                let phi = if active && !model.slots[k].asleep {
+                    self.yi[3 + k]
+                } else {
+                    0.0
+                };
                 let (p, dz2, extra) = if active {
                     let p = model.particle_force(k, to, z2, v, phi);
                     let (dz2, ex2) = if p.f_load_n > 0.0 {

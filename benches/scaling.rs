@@ -1,0 +1,158 @@
+//! Cost of the dynamics model against the number of particles: the paper's
+//! test 1 (v_T = 0.12 m/s, F_g = 300 N, the default disc, sector and
+//! specimen) on the example particle with the shipped FE library (paper
+//! interpolation) for n_p = 10, 100, 1 000, 10 000.
+//!
+//! Similarity scaling (docs/validation/scaling.md): the grain length scale
+//! is `s = (30 / n_p)^{1/2}`, so the particles' projected area n_p·s²
+//! (the area fraction of the sector the grains cover) stays that of test 1
+//! (n_p = 30, s = 1), and by the similarity law of docs/model.md §5.2 the
+//! load per grain (F_g / n_p) and the grain's force capacity at a given
+//! relative interference (∝ s²) shrink together: the same contact regime,
+//! with gaps ∝ s. The initial gap is 3.9 mm·s. Every grain has the size
+//! s·d_ref (a ±0.1 % table distribution, `[particle.size]`).
+//!
+//! Printed per n_p: CPU time, steps, events, the mean number of particles
+//! at the footprint per right-hand-side evaluation n_fp, the cost per
+//! simulated second and per particle at the footprint, mean h0 / s, and at
+//! the end the fitted exponents of cost ∝ n_p^a and cost ∝ n_fp^b.
+//!
+//! Environment: `NPS=10,100` (particle counts), `TRAVEL=0.5` (disc travel
+//! under the specimen centre, m), `RTOL=1e-5`.
+//! Run: `cargo bench --bench scaling`.
+
+use std::time::Instant;
+use tribo::curves::eval::CurveTable;
+use tribo::curves::CurveLibrary;
+use tribo::dynamics::{simulate_mixture, ParticleKind, SimConfig};
+use tribo::particle::size::SizeDistribution;
+
+/// On-CPU time of the calling thread, s (Linux schedstat; NaN elsewhere).
+fn thread_cpu_time_s() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
+
+fn env_list(key: &str, default: &str) -> Vec<f64> {
+    std::env::var(key)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .map(|x| {
+            x.trim()
+                .parse()
+                .unwrap_or_else(|_| panic!("{key}: numbers"))
+        })
+        .collect()
+}
+
+/// Least-squares slope of ln y against ln x.
+fn log_slope(x: &[f64], y: &[f64]) -> f64 {
+    let lx: Vec<f64> = x.iter().map(|v| v.ln()).collect();
+    let ly: Vec<f64> = y.iter().map(|v| v.ln()).collect();
+    let n = lx.len() as f64;
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = lx.iter().map(|a| (a - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+fn main() {
+    let nps = env_list("NPS", "10,100,1000,10000");
+    let travel = env_list("TRAVEL", "0.5")[0];
+    let rtol = env_list("RTOL", "1e-5")[0];
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("results/example-particle/library.json");
+    let lib = CurveLibrary::load(&path).expect("shipped library");
+    let table = CurveTable::new(&lib, "shipped library").expect("table");
+    // Sizes in units of the table particle's size (reference 1 mm).
+    let d_ref = 1e-3;
+    println!(
+        "test 1 geometry, F_g = 300 N, v_T = 0.12 m/s, travel {travel} m, rtol {rtol:.0e}; \
+         grain scale s = (30/n_p)^(1/2) (constant covered area), shipped FE library"
+    );
+    println!(
+        "{:>6} {:>7} {:>9} {:>9} {:>9} {:>8} {:>8} {:>9} {:>8} {:>11} {:>12} {:>9} {:>8}",
+        "n_p",
+        "s",
+        "cpu_s",
+        "wall_s",
+        "steps",
+        "rejected",
+        "flips",
+        "pos_evts",
+        "n_fp",
+        "cpu_s/sim_s",
+        "us/(fp·sim_s)",
+        "h0/s_mm",
+        "mean/Fg"
+    );
+    let (mut xs, mut fps, mut costs) = (Vec::new(), Vec::new(), Vec::new());
+    for &np in &nps {
+        let n = np as usize;
+        let s = (30.0 / np).sqrt();
+        let d = s * d_ref;
+        let kind = ParticleKind {
+            name: "grain".into(),
+            table: &table,
+            size: SizeDistribution::Table {
+                sizes_m: vec![0.999 * d, 1.001 * d],
+                cumulative: vec![0.0, 1.0],
+            },
+            reference_size_m: d_ref,
+            fraction: 1.0,
+        };
+        let mut cfg = SimConfig {
+            n_particles: n,
+            travel_m: travel,
+            rtol,
+            h0_initial_m: 3.9e-3 * s,
+            ..Default::default()
+        };
+        cfg.effects.particle_histories = false;
+        let (t0, cpu0) = (Instant::now(), thread_cpu_time_s());
+        let r = simulate_mixture(&cfg, &[kind], &[]).expect("simulate");
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), thread_cpu_time_s() - cpu0);
+        let c = &r.counters;
+        let ts = &r.timeseries;
+        let m = ts.fn_n.len() as f64;
+        let t_sim = cfg.duration_s();
+        let n_fp = c.particle_force_evaluations as f64 / c.rhs_evaluations as f64;
+        let per_sim = cpu / t_sim;
+        println!(
+            "{:>6} {:>7.4} {:>9.3} {:>9.3} {:>9} {:>8} {:>8} {:>9} {:>8.1} {:>11.4} {:>12.2} {:>9.4} {:>8.4}",
+            n,
+            s,
+            cpu,
+            wall,
+            c.steps_accepted,
+            c.steps_rejected,
+            c.contact_onsets + c.contact_releases,
+            c.footprint_entries + c.footprint_exits + c.reentries + c.inlet_holds,
+            n_fp,
+            per_sim,
+            per_sim / n_fp * 1e6,
+            ts.h0_m.iter().sum::<f64>() / m / s * 1e3,
+            ts.fn_n.iter().sum::<f64>() / m / cfg.f_g_n
+        );
+        xs.push(np);
+        fps.push(n_fp);
+        costs.push(per_sim);
+    }
+    if xs.len() >= 2 {
+        println!(
+            "exponents: CPU per simulated second ∝ n_p^{:.3}, ∝ n_fp^{:.3} (n_fp: particles at the footprint)",
+            log_slope(&xs, &costs),
+            log_slope(&fps, &costs)
+        );
+        for w in 1..xs.len() {
+            println!(
+                "  {} → {}: local exponent in n_p {:.3}",
+                xs[w - 1],
+                xs[w],
+                (costs[w] / costs[w - 1]).ln() / (xs[w] / xs[w - 1]).ln()
+            );
+        }
+    }
+}
