@@ -13,7 +13,8 @@
 //! s·d_ref (a ±0.1 % table distribution, `[particle.size]`).
 //!
 //! Printed per n_p: CPU time, steps, events, the mean number of particles
-//! at the footprint per right-hand-side evaluation n_fp, the cost per
+//! under or held at the footprint n_fp (per accepted step) and of the
+//! particles evaluated per right-hand side n_eval, the cost per
 //! simulated second and per particle at the footprint, mean h0 / s, and at
 //! the end the fitted exponents of cost ∝ n_p^a and cost ∝ n_fp^b.
 //!
@@ -73,7 +74,7 @@ fn main() {
          grain scale s = (30/n_p)^(1/2) (constant covered area), shipped FE library"
     );
     println!(
-        "{:>6} {:>7} {:>9} {:>9} {:>9} {:>8} {:>8} {:>9} {:>8} {:>11} {:>12} {:>9} {:>8}",
+        "{:>6} {:>7} {:>9} {:>9} {:>9} {:>8} {:>8} {:>9} {:>8} {:>8} {:>11} {:>12} {:>9} {:>8}",
         "n_p",
         "s",
         "cpu_s",
@@ -83,6 +84,7 @@ fn main() {
         "flips",
         "pos_evts",
         "n_fp",
+        "n_eval",
         "cpu_s/sim_s",
         "us/(fp·sim_s)",
         "h0/s_mm",
@@ -118,10 +120,11 @@ fn main() {
         let ts = &r.timeseries;
         let m = ts.fn_n.len() as f64;
         let t_sim = cfg.duration_s();
-        let n_fp = c.particle_force_evaluations as f64 / c.rhs_evaluations as f64;
+        let n_fp = c.footprint_particle_steps as f64 / c.steps_accepted as f64;
+        let n_eval = c.particle_force_evaluations as f64 / c.rhs_evaluations as f64;
         let per_sim = cpu / t_sim;
         println!(
-            "{:>6} {:>7.4} {:>9.3} {:>9.3} {:>9} {:>8} {:>8} {:>9} {:>8.1} {:>11.4} {:>12.2} {:>9.4} {:>8.4}",
+            "{:>6} {:>7.4} {:>9.3} {:>9.3} {:>9} {:>8} {:>8} {:>9} {:>8.1} {:>8.1} {:>11.4} {:>12.2} {:>9.4} {:>8.4}",
             n,
             s,
             cpu,
@@ -131,6 +134,7 @@ fn main() {
             c.contact_onsets + c.contact_releases,
             c.footprint_entries + c.footprint_exits + c.reentries + c.inlet_holds,
             n_fp,
+            n_eval,
             per_sim,
             per_sim / n_fp * 1e6,
             ts.h0_m.iter().sum::<f64>() / m / s * 1e3,

@@ -317,3 +317,29 @@ impl Model<'_> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The minimum of the Hermite cubic against dense sampling, on cubics
+    /// with interior minima, monotone ones and a straight line.
+    #[test]
+    fn hermite_min_is_the_minimum_over_the_step() {
+        let cases = [
+            (1e-3, 4.0e-3, -0.3, 4.0e-3, 0.3),
+            (2e-4, 3.9e-3, 0.1, 3.91e-3, -0.2),
+            (1e-3, 4.0e-3, 0.01, 4.1e-3, 0.5),
+            (1e-3, 4.0e-3, 0.2, 4.0002e-3, 0.2),
+            (5e-4, 1.0e-3, -0.05, 0.9e-3, 0.0),
+        ];
+        for (tau, z0, v0, z1, v1) in cases {
+            let dense = (0..=100_000)
+                .map(|i| hermite(i as f64 / 1e5, tau, z0, v0, z1, v1))
+                .fold(f64::INFINITY, f64::min);
+            let m = hermite_min(tau, z0, v0, z1, v1);
+            assert!(m <= dense + 1e-18, "{m:e} above the sampled {dense:e}");
+            assert!(dense - m < 1e-13, "{m:e} far below the sampled {dense:e}");
+        }
+    }
+}

@@ -61,8 +61,13 @@ pub struct Counters {
     pub interior_events: u64,
     /// Evaluations of the right-hand side (all stages, also of rejected steps).
     pub rhs_evaluations: u64,
-    /// Particle force evaluations (particles under the footprint, per rhs evaluation).
+    /// Particle force evaluations (the evaluated particles under or held at
+    /// the footprint, per rhs evaluation; carried particles far below the
+    /// gap are not evaluated).
     pub particle_force_evaluations: u64,
+    /// Σ over accepted steps of the number of particles under or held at
+    /// the footprint (divided by `steps_accepted`: their mean number).
+    pub footprint_particle_steps: u64,
     /// Contact onsets (λ: 0 → 0.5).
     pub contact_onsets: u64,
     /// Contact releases (λ: 0.5 → 0).
@@ -766,6 +771,7 @@ fn check_above_disc(t: f64, y: &[f64], config: &SimConfig) -> Result<(), Dynamic
 
 fn accept(model: &mut Model, step: f64) {
     model.c.steps_accepted += 1;
+    model.c.footprint_particle_steps += (model.active.len() + model.held.len()) as u64;
     model.c.min_step_s = model.c.min_step_s.min(step);
     model.c.max_step_s = model.c.max_step_s.max(step);
 }
