@@ -14,7 +14,7 @@ fn ellipsoid() -> CurveLibrary {
 
 /// Test 1's operating point with n_p grains of scale s (±0.1 %), 0.15 m of
 /// travel, the first 0.05 m excluded; returns (mean h0 / s, mean F_N / F_g,
-/// mean particles at the footprint, mean evaluated per rhs, counters ok).
+/// mean particles at the footprint, mean particles evaluated per rhs).
 fn run(table: &CurveTable, n: usize, s: f64) -> (f64, f64, f64, f64) {
     let d_ref = 1e-3;
     let kind = ParticleKind {

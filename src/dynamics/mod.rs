@@ -38,6 +38,16 @@
 //! side edge or leaving the footprint while loaded, a particle being held
 //! at the inlet edge).
 //!
+//! # Work per step
+//! A step and the output sampling touch only the particles under or held at
+//! the footprint that can carry force: the next positional event comes from
+//! a priority queue, the particle lists change by insertion at events, and a
+//! carried particle whose h*(0) lies below every z2 a step visits is asleep
+//! (it carries no force and has no event in that step, so leaving it out
+//! changes no number; checked after each trial step, which is retaken with
+//! it awake when the gap could have reached it). Measured in
+//! docs/validation/scaling.md.
+//!
 //! # Model choice: the inlet hold carries load
 //! docs/model.md §2.3 holds a particle at the inlet edge (y = −L/2) while its height
 //! h*_k(0) exceeds the gap there, `h_edge = z2 + full chamfer rise`. Such a
