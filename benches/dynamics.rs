@@ -151,7 +151,7 @@ fn main() {
     let wall = t0.elapsed().as_secs_f64();
     let c = &r.counters;
     println!(
-        "rtol {:.0e}: {:.3} s wall without histories; per step {:.2} µs; per rhs evaluation {:.2} µs with {:.1} particles under the footprint on average",
+        "rtol {:.0e}: {:.3} s wall without histories; per step {:.2} µs; per rhs evaluation {:.2} µs with {:.1} particles evaluated on average",
         cfg.rtol,
         wall,
         wall / c.steps_accepted as f64 * 1e6,
