@@ -61,8 +61,13 @@ pub struct Counters {
     pub interior_events: u64,
     /// Evaluations of the right-hand side (all stages, also of rejected steps).
     pub rhs_evaluations: u64,
-    /// Particle force evaluations (particles under the footprint, per rhs evaluation).
+    /// Particle force evaluations (the evaluated particles under or held at
+    /// the footprint, per rhs evaluation; carried particles far below the
+    /// gap are not evaluated).
     pub particle_force_evaluations: u64,
+    /// Σ over accepted steps of the number of particles under or held at
+    /// the footprint (divided by `steps_accepted`: their mean number).
+    pub footprint_particle_steps: u64,
     /// Contact onsets (λ: 0 → 0.5).
     pub contact_onsets: u64,
     /// Contact releases (λ: 0.5 → 0).
@@ -454,6 +459,11 @@ pub fn simulate_mixture(
         slots: Vec::with_capacity(n),
         active: Vec::with_capacity(n),
         held: Vec::with_capacity(n),
+        awake: Vec::with_capacity(n),
+        sleepers: std::collections::BinaryHeap::with_capacity(n),
+        listed: Vec::with_capacity(n),
+        state_idx: Vec::with_capacity(n + 3),
+        queue: std::collections::BinaryHeap::with_capacity(2 * n),
         c: Counters {
             min_step_s: f64::INFINITY,
             ..Default::default()
@@ -508,6 +518,7 @@ pub fn simulate_mixture(
             next_kind: PosEvent::None,
             next_interval: 0,
             current: None,
+            asleep: false,
         });
         model.set_motion(k, Motion::Carried);
         model.locate(k, 0.0);
@@ -570,11 +581,7 @@ pub fn simulate_mixture(
     let v0 = y[1];
     while t < t_end {
         // Next scheduled positional event.
-        let t_pos = model
-            .slots
-            .iter()
-            .map(|s| s.st.next_event_t_s)
-            .fold(f64::INFINITY, f64::min);
+        let t_pos = model.next_positional_t();
         let mut step = tau.min(h_max);
         let mut hits_pos = false;
         if t + step >= t_pos - 1e-13 {
@@ -599,7 +606,10 @@ pub fn simulate_mixture(
                 reason: format!("step size underflow ({step:e} s)"),
             });
         }
-        let e = model.trial_step(t, step, &y, &f0, &lin0.jac, &mut work, &mut y1, &mut err);
+        model.sleep_pass(t, &y, &mut f0, &mut lin0, step);
+        let e = model.trial_step(
+            t, step, &y, &mut f0, &mut lin0, &mut work, &mut y1, &mut err,
+        );
         if !(e <= 1.0) {
             model.c.steps_rejected += 1;
             let fac = if e.is_finite() {
@@ -620,7 +630,7 @@ pub fn simulate_mixture(
         model.rhs(t1, &y1, &mut f1, Some(&mut lin1));
         // Contact / hold events inside the step: the earliest one.
         flagged.clear();
-        flagged.extend(model.active.iter().chain(model.held.iter()).copied());
+        flagged.extend(model.listed.iter().copied());
         let mut first: Option<(f64, usize)> = None;
         {
             let ends = StepEnds {
@@ -653,7 +663,8 @@ pub fn simulate_mixture(
             if te < t1 - 1e-13 * (1.0 + t) {
                 // Retake the step up to the event.
                 let s2 = te - t;
-                let e2 = model.trial_step(t, s2, &y, &f0, &lin0.jac, &mut work, &mut y1, &mut err);
+                let e2 =
+                    model.trial_step(t, s2, &y, &mut f0, &mut lin0, &mut work, &mut y1, &mut err);
                 if !(e2 <= 1.0) {
                     model.c.steps_rejected += 1;
                     tau = 0.5 * s2;
@@ -664,7 +675,7 @@ pub fn simulate_mixture(
                 out.sample(&mut model, t, &y, &y1, &f0, &f1, s2, te);
                 accept(&mut model, s2);
                 t = te;
-                y.copy_from_slice(&y1);
+                copy_listed(&model.state_idx, &y1, &mut y);
                 check_above_disc(t, &y, config)?;
                 std::mem::swap(&mut f0, &mut f1);
                 std::mem::swap(&mut lin0, &mut lin1);
@@ -677,7 +688,7 @@ pub fn simulate_mixture(
         out.sample(&mut model, t, &y, &y1, &f0, &f1, step, t1);
         accept(&mut model, step);
         t = t1;
-        y.copy_from_slice(&y1);
+        copy_listed(&model.state_idx, &y1, &mut y);
         check_above_disc(t, &y, config)?;
         std::mem::swap(&mut f0, &mut f1);
         std::mem::swap(&mut lin0, &mut lin1);
@@ -686,10 +697,9 @@ pub fn simulate_mixture(
         }
         if hits_pos {
             process_positional(&mut model, t, &mut y);
-            model.rebuild_lists();
             model.rhs(t, &y, &mut f0, Some(&mut lin0));
         }
-        if y.iter().any(|x| !x.is_finite()) {
+        if model.state_idx.iter().any(|&i| !y[i].is_finite()) {
             return Err(DynamicsError::Integrator {
                 t_s: t,
                 reason: "non-finite state".into(),
@@ -761,25 +771,32 @@ fn check_above_disc(t: f64, y: &[f64], config: &SimConfig) -> Result<(), Dynamic
 
 fn accept(model: &mut Model, step: f64) {
     model.c.steps_accepted += 1;
+    model.c.footprint_particle_steps += (model.active.len() + model.held.len()) as u64;
     model.c.min_step_s = model.c.min_step_s.min(step);
     model.c.max_step_s = model.c.max_step_s.max(step);
 }
 
+/// `dst[i] = src[i]` for the state components a step works on.
+fn copy_listed(idx: &[usize], src: &[f64], dst: &mut [f64]) {
+    for &i in idx {
+        dst[i] = src[i];
+    }
+}
+
 fn process_positional(model: &mut Model, t: f64, y: &mut [f64]) {
-    // Process every particle whose event is due (several may coincide).
+    // Process every particle whose event is due (several may coincide), in
+    // rounds of increasing k; an event that falls due again at t (entry and
+    // exit at one instant) waits for the next round.
+    let mut due = Vec::new();
     for _ in 0..4 {
-        let mut any = false;
-        for k in 0..model.n() {
-            if model.slots[k].st.next_event_t_s <= t + 1e-13 * (1.0 + t) {
-                model.positional_event(k, t, y);
-                any = true;
-            }
-        }
-        if !any {
+        model.pop_due(t + 1e-13 * (1.0 + t), &mut due);
+        if due.is_empty() {
             break;
         }
+        for &k in &due {
+            model.positional_event(k, t, y);
+        }
     }
-    model.rebuild_lists();
 }
 
 /// Max-norm of the error scaled by the tolerances (Q is excluded: its error
@@ -796,7 +813,7 @@ fn error_norm(model: &Model, y0: &[f64], y1: &[f64], err: &[f64], rtol: f64) -> 
             e = e.max(err[3 + k].abs() / s);
         }
     }
-    if !e.is_finite() || y1.iter().any(|x| !x.is_finite()) {
+    if !e.is_finite() || model.state_idx.iter().any(|&i| !y1[i].is_finite()) {
         return f64::INFINITY;
     }
     e

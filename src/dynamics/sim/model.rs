@@ -9,6 +9,8 @@ use crate::dynamics::integrator::StructuredJacobian;
 use crate::dynamics::particles::{draw_rotation, sample_radius_eq4, Motion, ParticleState, Sector};
 use crate::dynamics::tribometer::{EntryEdge, Tribometer};
 use rand::Rng;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum PosEvent {
@@ -33,6 +35,9 @@ pub(super) struct Slot {
     pub(super) next_interval: usize,
     /// The interval the particle is in (or held at).
     pub(super) current: Option<usize>,
+    /// Under the footprint, carried and too short to touch over the current
+    /// step (see [`Model::sleep_pass`]): not evaluated.
+    pub(super) asleep: bool,
 }
 
 /// Result of one particle's force evaluation.
@@ -81,8 +86,24 @@ pub(super) struct Model<'a> {
     pub(super) g: f64,
     pub(super) omega_l: f64,
     pub(super) slots: Vec<Slot>,
+    /// Particles under the footprint and free to move, increasing k.
     pub(super) active: Vec<usize>,
+    /// Particles held at the inlet edge, increasing k.
     pub(super) held: Vec<usize>,
+    /// The active particles that are evaluated (not asleep), increasing k.
+    pub(super) awake: Vec<usize>,
+    /// Asleep active particles by zero-force height (h*(0) bits, k), the
+    /// tallest first; an entry is current while the slot is asleep with
+    /// that height.
+    pub(super) sleepers: BinaryHeap<(u64, usize)>,
+    /// The evaluated particles `awake` ∪ `held`, increasing k.
+    pub(super) listed: Vec<usize>,
+    /// The state components a step works on: 0, 1, 2 and 3 + k for k in `listed`.
+    pub(super) state_idx: Vec<usize>,
+    /// Scheduled positional events (time bits, particle), earliest first;
+    /// an entry is current while it matches the slot's `next_event_t_s`
+    /// (rescheduling pushes a new entry and leaves the old one to be skipped).
+    pub(super) queue: BinaryHeap<Reverse<(u64, usize)>>,
     pub(super) c: Counters,
 }
 
@@ -98,6 +119,7 @@ impl<'a> Model<'a> {
         self.kinds[s.kind].table.scaled(s.scale)
     }
 
+    /// Builds the particle lists from every slot (at the start).
     pub(super) fn rebuild_lists(&mut self) {
         self.active.clear();
         self.held.clear();
@@ -108,6 +130,161 @@ impl<'a> Model<'a> {
                 self.active.push(k);
             }
         }
+        for s in self.slots.iter_mut() {
+            s.asleep = false;
+        }
+        self.sleepers.clear();
+        self.awake.clone_from(&self.active);
+        self.rebuild_listed();
+    }
+
+    fn rebuild_listed(&mut self) {
+        self.listed.clear();
+        let (a, h) = (&self.awake, &self.held);
+        let (mut i, mut j) = (0, 0);
+        while i < a.len() || j < h.len() {
+            if j == h.len() || (i < a.len() && a[i] < h[j]) {
+                self.listed.push(a[i]);
+                i += 1;
+            } else {
+                self.listed.push(h[j]);
+                j += 1;
+            }
+        }
+        self.state_idx.clear();
+        self.state_idx.extend([0, 1, 2]);
+        self.state_idx.extend(self.listed.iter().map(|k| 3 + k));
+    }
+
+    /// Brings particle k's list membership up to date after a change of
+    /// its motion type or footprint state: O(particles at the footprint).
+    pub(super) fn refresh_membership(&mut self, k: usize) {
+        let s = &self.slots[k].st;
+        let (in_held, in_active) = (
+            s.motion == Motion::Held,
+            s.motion != Motion::Held && s.in_footprint,
+        );
+        let mut changed = sorted_set(&mut self.held, k, in_held);
+        changed |= sorted_set(&mut self.active, k, in_active);
+        // A particle that changed state is evaluated until the next sleep pass.
+        self.slots[k].asleep = false;
+        changed |= sorted_set(&mut self.awake, k, in_active);
+        if changed {
+            self.rebuild_listed();
+        }
+    }
+
+    /// The tallest asleep particle's zero-force height, m (−∞: none).
+    pub(super) fn tallest_sleeper_m(&mut self) -> f64 {
+        while let Some(&(bits, k)) = self.sleepers.peek() {
+            let s = &self.slots[k];
+            if s.asleep && s.h0_m.to_bits() == bits {
+                return s.h0_m;
+            }
+            self.sleepers.pop();
+        }
+        f64::NEG_INFINITY
+    }
+
+    /// Wakes every asleep particle with h*(0) ≥ `z2_m` at the step start
+    /// (t, y): its f and Jacobian entries are 0 (it is carried) and its event
+    /// clearance is evaluated. Returns whether any woke.
+    pub(super) fn wake_down_to(
+        &mut self,
+        z2_m: f64,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        lin: &mut Linearisation,
+    ) -> bool {
+        let mut woke = false;
+        while self.tallest_sleeper_m() >= z2_m {
+            let (_, k) = self.sleepers.pop().expect("a current sleeper");
+            self.slots[k].asleep = false;
+            sorted_set(&mut self.awake, k, true);
+            let p = self.particle_force(k, t, y[0], y[1], y[3 + k]);
+            f[3 + k] = p.phi_dot;
+            lin.jac.dphi_dz[k] = p.dphi_dz;
+            lin.clearance_m[k] = p.clearance_m;
+            woke = true;
+        }
+        if woke {
+            self.rebuild_listed();
+        }
+        woke
+    }
+
+    /// Before a step of size `tau_s` from (t, y): puts to sleep the awake
+    /// carried particles under the footprint whose zero-force height lies
+    /// well below the gap, and wakes the asleep ones that the gap may reach.
+    ///
+    /// The gap at a particle is z2 plus a chamfer rise ≥ 0, so a carried
+    /// particle with h*(0) below every z2 the step evaluates carries no
+    /// force and has no contact event in it: leaving it out changes no
+    /// number of the run (the sums lose exact zeros). The margin is a guess
+    /// from the step start (`2·|ż2|·τ + |z̈2|·τ²`); [`Model::trial_step`]
+    /// checks the z2 the step actually visits and retakes it with more
+    /// particles awake when a sleeper could have been reached.
+    pub(super) fn sleep_pass(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        f: &mut [f64],
+        lin: &mut Linearisation,
+        tau_s: f64,
+    ) {
+        let (z2, v, acc) = (y[0], y[1], f[1]);
+        let margin = 2.0 * v.abs() * tau_s + acc.abs() * tau_s * tau_s + 1e-9 * z2.abs();
+        let wake_at = z2 - margin;
+        self.wake_down_to(wake_at, t, y, f, lin);
+        // Sleep only clearly below the wake level (no churn).
+        let sleep_below = wake_at - margin;
+        let before = self.awake.len();
+        let (slots, sleepers) = (&mut self.slots, &mut self.sleepers);
+        self.awake.retain(|&k| {
+            let s = &mut slots[k];
+            if s.st.motion == Motion::Carried && s.h0_m < sleep_below {
+                s.asleep = true;
+                sleepers.push((s.h0_m.to_bits(), k));
+                false
+            } else {
+                true
+            }
+        });
+        if self.awake.len() != before {
+            self.rebuild_listed();
+        }
+    }
+
+    /// The time of the earliest scheduled positional event, s (∞: none).
+    pub(super) fn next_positional_t(&mut self) -> f64 {
+        while let Some(&Reverse((bits, k))) = self.queue.peek() {
+            if self.slots[k].st.next_event_t_s.to_bits() == bits {
+                return f64::from_bits(bits);
+            }
+            self.queue.pop();
+        }
+        f64::INFINITY
+    }
+
+    /// Removes and returns, in increasing k, every particle whose scheduled
+    /// positional event is due at or before `t_s`.
+    pub(super) fn pop_due(&mut self, t_s: f64, due: &mut Vec<usize>) {
+        due.clear();
+        while let Some(&Reverse((bits, k))) = self.queue.peek() {
+            let te = f64::from_bits(bits);
+            if self.slots[k].st.next_event_t_s.to_bits() != bits {
+                self.queue.pop();
+                continue;
+            }
+            if te > t_s {
+                break;
+            }
+            self.queue.pop();
+            due.push(k);
+        }
+        due.sort_unstable();
+        due.dedup();
     }
 
     /// Force of active or held particle k at time t (Eq. 2 weighting, §1.4
@@ -165,6 +342,9 @@ impl<'a> Model<'a> {
 
     /// Right-hand side of Eq. 3 (+ Q and rolling angles); fills the
     /// Jacobian and the event clearances of `lin` when given.
+    /// Only the components of the listed particles are written: the
+    /// others (f = 0, no Jacobian entry) are never read (see
+    /// [`crate::dynamics::integrator`]).
     pub(super) fn rhs(
         &mut self,
         t: f64,
@@ -174,20 +354,12 @@ impl<'a> Model<'a> {
     ) {
         self.c.rhs_evaluations += 1;
         let (z2, v) = (y[0], y[1]);
-        for d in dy[3..].iter_mut() {
-            *d = 0.0;
-        }
-        if let Some(l) = lin.as_deref_mut() {
-            for d in l.jac.dphi_dz.iter_mut() {
-                *d = 0.0;
-            }
-        }
         let (mut f_n, mut a, mut b) = (0.0, 0.0, 0.0);
-        let n_active = self.active.len();
+        let n_active = self.awake.len();
         for i in 0..n_active + self.held.len() {
             // Held particles carry load too (module docs, "inlet hold").
             let k = if i < n_active {
-                self.active[i]
+                self.awake[i]
             } else {
                 self.held[i - n_active]
             };
@@ -267,7 +439,12 @@ impl<'a> Model<'a> {
             }
         }
         s.next_kind = kind;
-        s.st.next_event_t_s = t + ((target - theta) / w).max(0.0);
+        let te = t + ((target - theta) / w).max(0.0);
+        s.st.next_event_t_s = te;
+        if te.is_finite() {
+            // Times are ≥ 0, so their bit patterns sort like the numbers.
+            self.queue.push(Reverse((te.to_bits(), k)));
+        }
     }
 
     /// Re-anchors particle k at time t (folds the rolling angle into the
@@ -334,6 +511,7 @@ impl<'a> Model<'a> {
         self.slots[k].st.in_footprint = true;
         self.c.inlet_releases += 1;
         self.schedule(k, t);
+        self.refresh_membership(k);
     }
 
     /// Processes particle k's scheduled positional event at time t.
@@ -424,6 +602,7 @@ impl<'a> Model<'a> {
             }
         }
         self.schedule(k, t);
+        self.refresh_membership(k);
     }
 
     /// Sets in_footprint / current / next_interval from θ(t).
@@ -445,5 +624,21 @@ impl<'a> Model<'a> {
                 break;
             }
         }
+    }
+}
+
+/// Puts `k` into (`member`) or out of the increasing list `v`; true when
+/// that changed `v`.
+fn sorted_set(v: &mut Vec<usize>, k: usize, member: bool) -> bool {
+    match (v.binary_search(&k), member) {
+        (Err(i), true) => {
+            v.insert(i, k);
+            true
+        }
+        (Ok(i), false) => {
+            v.remove(i);
+            true
+        }
+        _ => false,
     }
 }
