@@ -20,12 +20,12 @@ pub const BATCH_DIR: &str = "slurm";
 
 /// Measured cost of one dolfinx job (gmsh + solver) (docs/cluster.md,
 /// "Memory and time per job"): peak resident memory, MB, and CPU time, s,
-/// by accuracy level and kinematics. Draft: CPU of the rigid-sphere job at
-/// the current sizing (docs/validation/fe-route.md), memory scaled from an
-/// example-particle job by the DOF count; the other levels are scaled from
-/// draft by the ratios measured between draft and standard jobs.
+/// by accuracy level and kinematics. Draft: mean solver CPU of the 100 jobs
+/// of the shipped example library (docs/accuracy.md), memory scaled from
+/// an example-particle job by the DOF count; the other levels are scaled
+/// from draft by the ratios measured between draft and standard jobs.
 pub fn measured_job_cost(accuracy: &str, kinematics: Kinematics) -> (f64, f64) {
-    const DRAFT: (f64, f64) = (180.0, 132.2);
+    const DRAFT: (f64, f64) = (180.0, 59.5);
     // standard over draft, measured on one example-particle job pair
     const STEP: (f64, f64) = (197.4 / 141.4, 75.2 / 13.9);
     let small = match accuracy {
@@ -215,6 +215,6 @@ mod tests {
         // Finer levels never get less.
         let m = |l| default_mem_mb(l, Kinematics::Small);
         assert!(m("draft") <= m("standard") && m("standard") <= m("fine"));
-        assert_eq!(default_time("draft", Kinematics::Small), "00:45:00");
+        assert_eq!(default_time("draft", Kinematics::Small), "00:20:00");
     }
 }
