@@ -156,38 +156,51 @@ fn prepare_out(tag: &str) -> PathBuf {
     d
 }
 
-/// `fe-prepare --max-pairs 5` on the example: 20 jobs, the report on
-/// stdout and in simplification.json next to the manifest.
-#[test]
-fn fe_prepare_prints_and_writes_the_report() {
-    let out = prepare_out("example");
+/// Runs `tribo fe-prepare ARGS --out OUT` and returns its stdout, the
+/// manifest and the simplification report of the deck folder `deck`
+/// (relative to `out`), after checking the report against the manifest.
+fn prepare_and_report(
+    args: &[&std::ffi::OsStr],
+    out: &Path,
+    deck: &str,
+) -> (
+    String,
+    serde_json::Value,
+    serde_json::Value,
+    SimplificationReport,
+) {
     let o = tribo()
-        .args([
-            "fe-prepare",
-            "--builtin",
-            "example",
-            "--max-pairs",
-            "5",
-            "--out",
-        ])
-        .arg(&out)
+        .arg("fe-prepare")
+        .args(args)
+        .arg("--out")
+        .arg(out)
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(
         o.status.success(),
         "{stdout}\n{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let deck = out.join("solver_decks/example/draft-dolfinx");
+    let deck = out.join(deck);
     let manifest = read_json(&deck.join("manifest.json"));
-    assert_eq!(manifest["jobs"].as_array().unwrap().len(), 20);
     let j = read_json(&deck.join("simplification.json"));
+    let r: SimplificationReport = serde_json::from_value(j["simplification"].clone()).unwrap();
+    check_report_consistent(&r, manifest["h_max_m"].as_f64().unwrap());
+    (stdout, manifest, j, r)
+}
+
+/// `fe-prepare --max-pairs 5` on the example: 20 jobs, the report on
+/// stdout and in simplification.json next to the manifest.
+#[test]
+fn fe_prepare_prints_and_writes_the_report() {
+    let out = prepare_out("example");
+    let args = ["--builtin", "example", "--max-pairs", "5"].map(std::ffi::OsStr::new);
+    let (stdout, manifest, j, r) =
+        prepare_and_report(&args, &out, "solver_decks/example/draft-dolfinx");
+    assert_eq!(manifest["jobs"].as_array().unwrap().len(), 20);
     assert_eq!(j["format"], "tribo-support-simplification/1");
     assert_eq!(j["particle_hash"], manifest["particle_hash"]);
-    let s = &j["simplification"];
-    let r: SimplificationReport = serde_json::from_value(s.clone()).unwrap();
-    check_report_consistent(&r, manifest["h_max_m"].as_f64().unwrap());
     assert_eq!(r.max_pairs, 5);
     assert_eq!(r.orientation_pairs, 5);
     assert!(stdout.contains(&r.summary_line()), "{stdout}");
@@ -204,27 +217,11 @@ fn fe_prepare_fine_sphere_file_within_budget() {
     let (v, t) = fine_sphere_mesh(1.0);
     let stl = out.join("fine-sphere.stl");
     write_ascii_stl(&stl, &v, &t, 1.0);
-    let o = tribo()
-        .arg("fe-prepare")
-        .arg(&stl)
-        .args(["--units", "mm", "--max-pairs", "3", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let deck = out.join("solver_decks/fine-sphere/draft-dolfinx");
-    let manifest = read_json(&deck.join("manifest.json"));
+    let mut args = vec![stl.as_os_str()];
+    args.extend(["--units", "mm", "--max-pairs", "3"].map(std::ffi::OsStr::new));
+    let (stdout, manifest, _, r) =
+        prepare_and_report(&args, &out, "solver_decks/fine-sphere/draft-dolfinx");
     let jobs = manifest["jobs"].as_array().unwrap().len();
-    let r: SimplificationReport = serde_json::from_value(
-        read_json(&deck.join("simplification.json"))["simplification"].clone(),
-    )
-    .unwrap();
-    check_report_consistent(&r, manifest["h_max_m"].as_f64().unwrap());
     assert_eq!(jobs, 4 * r.orientation_pairs);
     assert!(r.orientation_pairs <= 3, "{r:?}");
     assert!(r.pairs_merged > 50, "{r:?}");
