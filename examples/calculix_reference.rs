@@ -6,7 +6,16 @@
 //! ```sh
 //! cargo run --release --example calculix_reference -- [--levels 0,1,2]
 //!     [--materials copper,steel] [--kinematics finite,small] [--depth-mm 0.2]
+//!     [--penalty-factors 2,10,50] [--max-increment-per-depth 0.05]
 //!     [--out results/reference/sphere-R1mm-calculix.json] [--work DIR]
+//! ```
+//! `--penalty-factors` (K = factor·E/h0) and `--max-increment-per-depth`
+//! (Δd ≤ cap·d beyond 1 µm instead of the uniform Δd ≤ d_max/100) make
+//! the ladder in penalty and load increment as well as in mesh:
+//! ```sh
+//! cargo run --release --example calculix_reference -- --levels 0,1 --materials copper
+//!     --kinematics finite --penalty-factors 10,50 --max-increment-per-depth 0.05
+//!     --out results/reference/sphere-R1mm-calculix-ladder.json
 //! ```
 //! One ccx process at a time. F at the probe depths is interpolated in
 //! (ln d, ln F) between the increments (ccx prints every increment).
@@ -31,6 +40,13 @@ struct Args {
     /// Final depth, mm.
     #[arg(long, default_value_t = 0.2)]
     depth_mm: f64,
+    /// Penalty factors (K = factor·E/h0); one run per factor.
+    #[arg(long, default_value = "2", value_delimiter = ',')]
+    penalty_factors: Vec<f64>,
+    /// Cap on each depth increment relative to the depth reached (default:
+    /// increments up to d_max/100).
+    #[arg(long)]
+    max_increment_per_depth: Option<f64>,
     /// Also run the elastic Hertz check (d = 0.01 mm) at each level.
     #[arg(long, default_value_t = false)]
     hertz: bool,
@@ -97,26 +113,33 @@ fn main() -> anyhow::Result<()> {
                     "small" => CcxKinematics::Small,
                     o => anyhow::bail!("--kinematics: unknown `{o}` (finite, small)"),
                 };
-                let mut m = AxiSphereModel::reference(material, k, 1.0, a.depth_mm, level);
-                m.label = format!("{mat}-{kin}-level{level}");
-                let r = run_blocking(&m, &work.join(&m.label))?;
-                let probes: Vec<String> = PROBES
-                    .iter()
-                    .map(|p| {
-                        tribo::fe::calculix::force_at(&r.curve, *p)
-                            .map(|f| format!("{f:.2}"))
-                            .unwrap_or_else(|| "-".into())
-                    })
-                    .collect();
-                println!(
+                for &pf in &a.penalty_factors {
+                    let mut m = AxiSphereModel::reference(material, k, 1.0, a.depth_mm, level);
+                    m.penalty_factor = pf;
+                    m.max_increment_per_depth = a.max_increment_per_depth;
+                    m.label = format!("{mat}-{kin}-level{level}-K{pf}");
+                    if let Some(c) = a.max_increment_per_depth {
+                        m.label += &format!("-inc{c}");
+                    }
+                    let r = run_blocking(&m, &work.join(&m.label))?;
+                    let probes: Vec<String> = PROBES
+                        .iter()
+                        .map(|p| {
+                            tribo::fe::calculix::force_at(&r.curve, *p)
+                                .map(|f| format!("{f:.2}"))
+                                .unwrap_or_else(|| "-".into())
+                        })
+                        .collect();
+                    println!(
                     "{}: {} block elements, completed {}, {} increments, cpu {:.0} s; F at {:?} mm = {}",
                     m.label, r.mesh.block_elements, r.completed, r.increments, r.cpu_s, PROBES, probes.join(" / ")
                 );
-                out.runs.push(r);
-                if let Some(p) = a.out.parent() {
-                    std::fs::create_dir_all(p)?;
+                    out.runs.push(r);
+                    if let Some(p) = a.out.parent() {
+                        std::fs::create_dir_all(p)?;
+                    }
+                    tribo::util::atomic_write_json(&a.out, &out)?;
                 }
-                tribo::util::atomic_write_json(&a.out, &out)?;
             }
         }
     }

@@ -117,8 +117,16 @@ pub struct AxiSphereModel {
     pub block_mm: f64,
     /// Final depth of the sphere, mm.
     pub depth_max_mm: f64,
-    /// First depth increment, mm (ccx then adapts it, at most depth_max_mm/100).
+    /// First depth increment, mm (ccx then adapts it, at most depth_max_mm/100,
+    /// or the relative cap below).
     pub first_increment_mm: f64,
+    /// Cap on each depth increment relative to the depth reached (Δd ≤ this·d
+    /// beyond [`RAMP_START_MM`]): the plastic load path is first order in the
+    /// relative increment, so a uniform cap of depth_max_mm/100 leaves the
+    /// smallest depths with increments of 20 % and more. `None` (result files
+    /// without the key): the uniform cap.
+    #[serde(default)]
+    pub max_increment_per_depth: Option<f64>,
     /// Penalty slope K = penalty_factor·E/h0.
     pub penalty_factor: f64,
     /// Element of the block (the rigid layer uses the same); a result file
@@ -155,6 +163,7 @@ impl AxiSphereModel {
             first_increment_mm: depth_max_mm / 800.0,
             penalty_factor: 2.0,
             element: CcxElement::Cax8,
+            max_increment_per_depth: None,
         }
     }
 
@@ -192,9 +201,74 @@ impl AxiSphereModel {
                 self.first_increment_mm
             )));
         }
+        if let Some(q) = self.max_increment_per_depth {
+            if !(q.is_finite() && q > 0.0 && q <= 1.0) {
+                return Err(CalculixError::Invalid(format!(
+                    "max_increment_per_depth = {q} must be in (0, 1]"
+                )));
+            }
+            if self.depth_max_mm <= RAMP_START_MM {
+                return Err(CalculixError::Invalid(format!(
+                    "max_increment_per_depth needs depth_max_mm > {RAMP_START_MM} mm (got {})",
+                    self.depth_max_mm
+                )));
+            }
+        }
         Ok(())
     }
+
+    /// The depth schedule of the load step: (step time, depth / depth_max)
+    /// breakpoints of ccx's piecewise-linear amplitude and the cap on the
+    /// time increment. Uniform (one segment, cap 1/100) without a relative
+    /// cap; otherwise a linear ramp to [`RAMP_START_MM`] and then segments
+    /// of depth ratio q = 1 + 4·cap of equal duration, each allowed at least
+    /// four increments, so that Δd ≤ cap·d beyond the ramp.
+    pub fn depth_schedule(&self) -> (Vec<(f64, f64)>, f64) {
+        let Some(cap) = self.max_increment_per_depth else {
+            return (vec![(0.0, 0.0), (1.0, 1.0)], 0.01);
+        };
+        let q = 1.0 + 4.0 * cap;
+        let ratio = self.depth_max_mm / RAMP_START_MM;
+        let n_geo = (ratio.ln() / q.ln()).ceil().max(1.0) as usize;
+        let n_seg = n_geo + 1;
+        let dt = 1.0 / n_seg as f64;
+        let mut pts = vec![(0.0, 0.0)];
+        for j in 0..=n_geo {
+            let d = RAMP_START_MM * ratio.powf(j as f64 / n_geo as f64);
+            pts.push(((j + 1) as f64 * dt, d / self.depth_max_mm));
+        }
+        if let Some(last) = pts.last_mut() {
+            *last = (1.0, 1.0);
+        }
+        (pts, dt / 4.0)
+    }
+
+    /// Step time at which the schedule reaches `d_mm` (the inverse of
+    /// [`Self::depth_at_time_mm`]).
+    pub fn time_at_depth(&self, d_mm: f64) -> f64 {
+        let (pts, _) = self.depth_schedule();
+        let a = (d_mm / self.depth_max_mm).clamp(0.0, 1.0);
+        let i = pts.partition_point(|p| p.1 < a).clamp(1, pts.len() - 1);
+        let (t0, a0) = pts[i - 1];
+        let (t1, a1) = pts[i];
+        t0 + (t1 - t0) * ((a - a0) / (a1 - a0)).clamp(0.0, 1.0)
+    }
+
+    /// Depth (mm) at step time `t` of [`Self::depth_schedule`].
+    pub fn depth_at_time_mm(&self, t: f64) -> f64 {
+        let (pts, _) = self.depth_schedule();
+        let i = pts.partition_point(|p| p.0 < t).clamp(1, pts.len() - 1);
+        let (t0, a0) = pts[i - 1];
+        let (t1, a1) = pts[i];
+        let w = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+        (a0 + w * (a1 - a0)) * self.depth_max_mm
+    }
 }
+
+/// Depth below which the relative increment cap of
+/// [`AxiSphereModel::max_increment_per_depth`] is not applied (a linear
+/// ramp), mm: 1 µm, a tenth of the smallest probe depth.
+pub const RAMP_START_MM: f64 = 0.001;
 
 /// Node positions along one axis of the block: `h0 + g·s` inside
 /// `[0, zone]`, then growth ×1.3 per element to `length` (the last element
@@ -450,12 +524,16 @@ pub fn write_job(m: &AxiSphereModel, dir: &Path) -> Result<(Command, MeshStats),
     );
     ctx.insert("c0_mm", &format!("{:.6e}", 0.1 * m.h0_mm));
     ctx.insert("max_increments", &5000);
-    ctx.insert(
-        "dt0",
-        &format!("{:.6e}", m.first_increment_mm / m.depth_max_mm),
-    );
+    let (amplitude, dt_max) = m.depth_schedule();
+    let rows: Vec<(String, String)> = amplitude
+        .iter()
+        .map(|(t, a)| (format!("{t:.10e}"), format!("{a:.10e}")))
+        .collect();
+    ctx.insert("amplitude", &rows);
     ctx.insert("dt_min", &"1e-7");
-    ctx.insert("dt_max", &"0.01");
+    ctx.insert("dt_max", &format!("{dt_max:.6e}"));
+    let dt0 = m.time_at_depth(m.first_increment_mm).min(dt_max);
+    ctx.insert("dt0", &format!("{dt0:.6e}"));
     let deck = tera::Tera::one_off(DECK_TEMPLATE, &ctx, false)
         .map_err(|e| CalculixError::Template(format!("{e:?}")))?;
     let dp = dir.join(DECK_FILE);
@@ -508,7 +586,7 @@ pub fn read_curve(dir: &Path, m: &AxiSphereModel) -> Result<Vec<(f64, f64)>, Cal
                     msg: format!("expected 3 force components, got `{vals}`"),
                 });
             }
-            out.push((time * m.depth_max_mm, -v[1] * AXISYMMETRIC_SECTOR_FACTOR));
+            out.push((m.depth_at_time_mm(time), -v[1] * AXISYMMETRIC_SECTOR_FACTOR));
         }
     }
     Ok(out)
@@ -656,6 +734,39 @@ mod tests {
         let n_ind = n_ind.split('*').next().unwrap();
         let count = n_ind.split(',').filter(|x| !x.trim().is_empty()).count();
         assert_eq!(count, 5 * k + 3);
+    }
+
+    #[test]
+    fn relative_increment_schedule_caps_each_increment_by_the_depth() {
+        let mut m =
+            AxiSphereModel::reference(Material::copper(), CcxKinematics::Finite, 1.0, 0.2, 0);
+        let (pts, dt) = m.depth_schedule();
+        assert_eq!(pts, vec![(0.0, 0.0), (1.0, 1.0)]);
+        assert_eq!(dt, 0.01);
+        m.max_increment_per_depth = Some(0.05);
+        let (pts, dt) = m.depth_schedule();
+        assert_eq!(pts[0], (0.0, 0.0));
+        assert_eq!(*pts.last().unwrap(), (1.0, 1.0));
+        assert!((pts[1].1 * 0.2 - RAMP_START_MM).abs() < 1e-15);
+        // every increment of at most dt beyond the ramp is ≤ 5 % of the depth
+        let mut t = pts[1].0;
+        while t + dt <= 1.0 {
+            let (d0, d1) = (m.depth_at_time_mm(t), m.depth_at_time_mm(t + dt));
+            assert!(
+                d1 > d0 && d1 - d0 <= 0.05 * d0 * (1.0 + 1e-9),
+                "{t}: {d0} → {d1}"
+            );
+            t += 0.37 * dt;
+        }
+        for d in [0.0005, 0.001, 0.013, 0.2] {
+            assert!(
+                (m.depth_at_time_mm(m.time_at_depth(d)) - d).abs() < 1e-12,
+                "{d}"
+            );
+        }
+        m.max_increment_per_depth = Some(0.0);
+        let e = write_job(&m, Path::new("/nonexistent")).unwrap_err();
+        assert!(e.to_string().contains("max_increment_per_depth"), "{e}");
     }
 
     #[test]
