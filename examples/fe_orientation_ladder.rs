@@ -8,6 +8,10 @@
 //! far better). The finest level of the small-target ladder is the
 //! reference; the ladder's own step (standard → fine) says how converged it is.
 //!
+//! With `--ccx small,finite` every level's job is also run in CalculiX 3-D
+//! (the same block mesh in quadratic tetrahedra, the job's height field as
+//! a rigid surface), an independent code on the same route.
+//!
 //! A job's contact class comes from the hull: the vertices within
 //! `--class-tol-um` (default 1 µm) of the lowest point along the pressing
 //! direction: one = vertex, two = edge, three or more = face. One job per
@@ -26,6 +30,8 @@ use serde::Serialize;
 use std::path::PathBuf;
 use tribo::curves::CurveLibrary;
 use tribo::fe::backend::run_job_blocking;
+use tribo::fe::calculix::CcxKinematics;
+use tribo::fe::calculix3d::{run_3d_blocking, Indent3dModel};
 use tribo::fe::levels::AccuracyLevel;
 use tribo::fe::manifest::Body;
 use tribo::fe::prepare::plan_job;
@@ -64,6 +70,14 @@ struct Args {
     /// Folder for the job folders.
     #[arg(long)]
     work: Option<PathBuf>,
+    /// Also run each level's job in CalculiX 3-D (`tribo::fe::calculix3d`)
+    /// with these kinematics (small, finite), to the depth where the
+    /// dolfinx job stopped (or its depth limit with `--no-dolfinx`).
+    #[arg(long, value_delimiter = ',')]
+    ccx: Vec<String>,
+    /// Skip the dolfinx runs (CalculiX only).
+    #[arg(long, default_value_t = false)]
+    no_dolfinx: bool,
     /// Print the chosen jobs and their mesh sizes, run nothing.
     #[arg(long, default_value_t = false)]
     plan_only: bool,
@@ -226,23 +240,55 @@ fn main() -> anyhow::Result<()> {
                     continue;
                 }
                 let dir = work.join(format!("o{i:02}-{body_name}-{level}"));
-                let out = run_job_blocking(backend.as_ref(), &plan.input, &dir)?;
-                let curve: Vec<(f64, f64)> = out
-                    .steps
-                    .iter()
-                    .map(|s| (s.depth_m * 1e3, s.force_n))
-                    .collect();
-                curves.push(Curve {
-                    what: format!("{level}, {} N target", a.force_target),
-                    h_fine_mm: m.h_fine_m * 1e3,
-                    half_width_mm: m.half_width_m * 1e3,
-                    dofs: Some(out.dofs),
-                    steps: Some(out.steps.len()),
-                    first_step_force_n: out.steps.first().map(|s| s.force_n),
-                    cpu_s: Some(out.solver_cpu_s),
-                    approach_um: approach(&curve),
-                    curve,
-                });
+                let mut ccx_depth_mm = plan.input.control.depth_max_m * 1e3;
+                if !a.no_dolfinx {
+                    let out = run_job_blocking(backend.as_ref(), &plan.input, &dir)?;
+                    let curve: Vec<(f64, f64)> = out
+                        .steps
+                        .iter()
+                        .map(|s| (s.depth_m * 1e3, s.force_n))
+                        .collect();
+                    if let Some(last) = curve.last() {
+                        ccx_depth_mm = last.0;
+                    }
+                    curves.push(Curve {
+                        what: format!("{level}, {} N target", a.force_target),
+                        h_fine_mm: m.h_fine_m * 1e3,
+                        half_width_mm: m.half_width_m * 1e3,
+                        dofs: Some(out.dofs),
+                        steps: Some(out.steps.len()),
+                        first_step_force_n: out.steps.first().map(|s| s.force_n),
+                        cpu_s: Some(out.solver_cpu_s),
+                        approach_um: approach(&curve),
+                        curve,
+                    });
+                }
+                for kin in &a.ccx {
+                    let k = match kin.as_str() {
+                        "small" => CcxKinematics::Small,
+                        "finite" => CcxKinematics::Finite,
+                        o => anyhow::bail!("--ccx: unknown `{o}` (small, finite)"),
+                    };
+                    let model = Indent3dModel::for_job(&plan.input, k, ccx_depth_mm);
+                    let cdir = work.join(format!("o{i:02}-{body_name}-{level}-ccx-{kin}"));
+                    let r = run_3d_blocking(&plan.input, &model, &cdir)?;
+                    eprintln!(
+                        "  ccx {kin}: {} C3D10, {} contact faces, {} wedges, completed {}, {} increments, {:.0} CPU-s",
+                        r.mesh.block_elements, r.mesh.contact_faces, r.mesh.indenter_elements,
+                        r.completed, r.increments, r.cpu_s
+                    );
+                    curves.push(Curve {
+                        what: format!("CalculiX 3-D {kin} on the {level} mesh"),
+                        h_fine_mm: m.h_fine_m * 1e3,
+                        half_width_mm: m.half_width_m * 1e3,
+                        dofs: Some(3 * r.mesh.block_nodes),
+                        steps: Some(r.curve.len()),
+                        first_step_force_n: r.curve.iter().find(|p| p.1 > 0.0).map(|p| p.1),
+                        cpu_s: Some(r.cpu_s),
+                        approach_um: approach(&r.curve),
+                        curve: r.curve,
+                    });
+                }
             }
             let reference = &curves[curves.len() - 1].approach_um;
             let errors = curves

@@ -217,52 +217,64 @@ impl AxiSphereModel {
         Ok(())
     }
 
-    /// The depth schedule of the load step: (step time, depth / depth_max)
-    /// breakpoints of ccx's piecewise-linear amplitude and the cap on the
-    /// time increment. Uniform (one segment, cap 1/100) without a relative
-    /// cap; otherwise a linear ramp to [`RAMP_START_MM`] and then segments
-    /// of depth ratio q = 1 + 4·cap of equal duration, each allowed at least
-    /// four increments, so that Δd ≤ cap·d beyond the ramp.
+    /// The depth schedule of the load step ([`depth_schedule`]).
     pub fn depth_schedule(&self) -> (Vec<(f64, f64)>, f64) {
-        let Some(cap) = self.max_increment_per_depth else {
-            return (vec![(0.0, 0.0), (1.0, 1.0)], 0.01);
-        };
-        let q = 1.0 + 4.0 * cap;
-        let ratio = self.depth_max_mm / RAMP_START_MM;
-        let n_geo = (ratio.ln() / q.ln()).ceil().max(1.0) as usize;
-        let n_seg = n_geo + 1;
-        let dt = 1.0 / n_seg as f64;
-        let mut pts = vec![(0.0, 0.0)];
-        for j in 0..=n_geo {
-            let d = RAMP_START_MM * ratio.powf(j as f64 / n_geo as f64);
-            pts.push(((j + 1) as f64 * dt, d / self.depth_max_mm));
-        }
-        if let Some(last) = pts.last_mut() {
-            *last = (1.0, 1.0);
-        }
-        (pts, dt / 4.0)
+        depth_schedule(self.depth_max_mm, self.max_increment_per_depth)
     }
 
-    /// Step time at which the schedule reaches `d_mm` (the inverse of
-    /// [`Self::depth_at_time_mm`]).
+    /// Step time at which the schedule reaches `d_mm`.
     pub fn time_at_depth(&self, d_mm: f64) -> f64 {
-        let (pts, _) = self.depth_schedule();
-        let a = (d_mm / self.depth_max_mm).clamp(0.0, 1.0);
-        let i = pts.partition_point(|p| p.1 < a).clamp(1, pts.len() - 1);
-        let (t0, a0) = pts[i - 1];
-        let (t1, a1) = pts[i];
-        t0 + (t1 - t0) * ((a - a0) / (a1 - a0)).clamp(0.0, 1.0)
+        time_at_depth(&self.depth_schedule().0, self.depth_max_mm, d_mm)
     }
 
-    /// Depth (mm) at step time `t` of [`Self::depth_schedule`].
+    /// Depth (mm) at step time `t` of the schedule.
     pub fn depth_at_time_mm(&self, t: f64) -> f64 {
-        let (pts, _) = self.depth_schedule();
-        let i = pts.partition_point(|p| p.0 < t).clamp(1, pts.len() - 1);
-        let (t0, a0) = pts[i - 1];
-        let (t1, a1) = pts[i];
-        let w = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
-        (a0 + w * (a1 - a0)) * self.depth_max_mm
+        depth_at_time_mm(&self.depth_schedule().0, self.depth_max_mm, t)
     }
+}
+
+/// The depth schedule of a load step to `depth_max_mm`: (step time,
+/// depth / depth_max) breakpoints of ccx's piecewise-linear amplitude and
+/// the cap on the time increment. Uniform (one segment, cap 1/100) without
+/// a relative cap; otherwise a linear ramp to [`RAMP_START_MM`] and then
+/// segments of depth ratio q = 1 + 4·cap of equal duration, each allowed at
+/// least four increments, so that Δd ≤ cap·d beyond the ramp.
+pub fn depth_schedule(depth_max_mm: f64, cap: Option<f64>) -> (Vec<(f64, f64)>, f64) {
+    let Some(cap) = cap else {
+        return (vec![(0.0, 0.0), (1.0, 1.0)], 0.01);
+    };
+    let q = 1.0 + 4.0 * cap;
+    let ratio = depth_max_mm / RAMP_START_MM;
+    let n_geo = (ratio.ln() / q.ln()).ceil().max(1.0) as usize;
+    let n_seg = n_geo + 1;
+    let dt = 1.0 / n_seg as f64;
+    let mut pts = vec![(0.0, 0.0)];
+    for j in 0..=n_geo {
+        let d = RAMP_START_MM * ratio.powf(j as f64 / n_geo as f64);
+        pts.push(((j + 1) as f64 * dt, d / depth_max_mm));
+    }
+    if let Some(last) = pts.last_mut() {
+        *last = (1.0, 1.0);
+    }
+    (pts, dt / 4.0)
+}
+
+/// Step time at which the schedule `pts` ([`depth_schedule`]) reaches `d_mm`.
+pub fn time_at_depth(pts: &[(f64, f64)], depth_max_mm: f64, d_mm: f64) -> f64 {
+    let a = (d_mm / depth_max_mm).clamp(0.0, 1.0);
+    let i = pts.partition_point(|p| p.1 < a).clamp(1, pts.len() - 1);
+    let (t0, a0) = pts[i - 1];
+    let (t1, a1) = pts[i];
+    t0 + (t1 - t0) * ((a - a0) / (a1 - a0)).clamp(0.0, 1.0)
+}
+
+/// Depth (mm) at step time `t` of the schedule `pts` ([`depth_schedule`]).
+pub fn depth_at_time_mm(pts: &[(f64, f64)], depth_max_mm: f64, t: f64) -> f64 {
+    let i = pts.partition_point(|p| p.0 < t).clamp(1, pts.len() - 1);
+    let (t0, a0) = pts[i - 1];
+    let (t1, a1) = pts[i];
+    let w = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+    (a0 + w * (a1 - a0)) * depth_max_mm
 }
 
 /// Depth below which the relative increment cap of
@@ -539,54 +551,64 @@ pub fn write_job(m: &AxiSphereModel, dir: &Path) -> Result<(Command, MeshStats),
     let dp = dir.join(DECK_FILE);
     crate::util::atomic_write(&dp, deck.as_bytes()).map_err(io(&dp))?;
     let _ = std::fs::remove_file(dir.join("sphere.dat"));
+    Ok((ccx_command(dir, DECK_FILE), stats))
+}
+
+/// The ccx command for the deck `deck_file` in `dir` (one equation-solver
+/// thread, OpenBLAS single-threaded: one process per core).
+pub fn ccx_command(dir: &Path, deck_file: &str) -> Command {
     let mut cmd = Command::new("ccx");
-    cmd.arg(DECK_FILE.trim_end_matches(".inp"))
+    cmd.arg(deck_file.trim_end_matches(".inp"))
         .current_dir(dir)
         .env("CCX_NPROC_EQUATION_SOLVER", "1");
     crate::fe::backend::set_solver_env(
         &mut cmd,
         crate::fe::backend::default_openblas_dir().as_deref(),
     );
-    Ok((cmd, stats))
+    cmd
 }
 
 /// Reads the reaction on the sphere at every increment from ccx's .dat
 /// file: (depth mm, force N), force = −F_z of the 2° sector × 180.
 pub fn read_curve(dir: &Path, m: &AxiSphereModel) -> Result<Vec<(f64, f64)>, CalculixError> {
-    let path = dir.join("sphere.dat");
-    let text = std::fs::read_to_string(&path).map_err(|source| CalculixError::Io {
-        path: path.clone(),
+    Ok(read_total_forces(&dir.join("sphere.dat"), "NINDENTER")?
+        .into_iter()
+        .map(|(t, f)| (m.depth_at_time_mm(t), -f[1] * AXISYMMETRIC_SECTOR_FACTOR))
+        .collect())
+}
+
+/// The `TOTALS=ONLY` force blocks of node set `set` in a ccx .dat file:
+/// (step time, [f_x, f_y, f_z]) per printed increment.
+pub fn read_total_forces(path: &Path, set: &str) -> Result<Vec<(f64, [f64; 3])>, CalculixError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CalculixError::Io {
+        path: path.to_path_buf(),
         source,
     })?;
+    let head = format!("total force (fx,fy,fz) for set {set} and time");
+    let bad = |msg: String| CalculixError::Parse {
+        path: path.to_path_buf(),
+        msg,
+    };
     let mut out = Vec::new();
     let mut lines = text.lines();
     while let Some(l) = lines.next() {
-        if let Some(rest) = l
-            .trim()
-            .strip_prefix("total force (fx,fy,fz) for set NINDENTER and time")
-        {
-            let time: f64 = rest.trim().parse().map_err(|_| CalculixError::Parse {
-                path: path.clone(),
-                msg: format!("bad time in `{l}`"),
-            })?;
+        if let Some(rest) = l.trim().strip_prefix(head.as_str()) {
+            let time: f64 = rest
+                .trim()
+                .parse()
+                .map_err(|_| bad(format!("bad time in `{l}`")))?;
             let vals = lines
                 .by_ref()
                 .find(|x| !x.trim().is_empty())
-                .ok_or_else(|| CalculixError::Parse {
-                    path: path.clone(),
-                    msg: "force block without values".into(),
-                })?;
+                .ok_or_else(|| bad("force block without values".into()))?;
             let v: Vec<f64> = vals
                 .split_whitespace()
                 .filter_map(|t| t.parse().ok())
                 .collect();
             if v.len() != 3 {
-                return Err(CalculixError::Parse {
-                    path: path.clone(),
-                    msg: format!("expected 3 force components, got `{vals}`"),
-                });
+                return Err(bad(format!("expected 3 force components, got `{vals}`")));
             }
-            out.push((m.depth_at_time_mm(time), -v[1] * AXISYMMETRIC_SECTOR_FACTOR));
+            out.push((time, [v[0], v[1], v[2]]));
         }
     }
     Ok(out)
@@ -657,16 +679,47 @@ fn children_cpu_s() -> f64 {
 /// reached.
 pub fn run_blocking(m: &AxiSphereModel, dir: &Path) -> Result<CcxRun, CalculixError> {
     let version = ccx_version()?;
-    let (mut cmd, mesh) = write_job(m, dir)?;
+    let (cmd, mesh) = write_job(m, dir)?;
+    let done = run_logged(cmd, dir)?;
+    let curve = read_curve(dir, m)?;
+    let completed = done.success
+        && curve
+            .last()
+            .is_some_and(|p| p.0 >= m.depth_max_mm * (1.0 - 1e-6));
+    Ok(CcxRun {
+        model: m.clone(),
+        mesh,
+        curve,
+        completed,
+        increments: done.increments,
+        cpu_s: done.cpu_s,
+        wall_s: done.wall_s,
+        ccx_version: version,
+    })
+}
+
+/// What [`run_logged`] saw of one ccx process.
+#[derive(Debug, Clone)]
+pub struct CcxProcess {
+    /// Zero exit status.
+    pub success: bool,
+    /// Increments ccx took (converged and cut), counted in its log.
+    pub increments: usize,
+    /// CPU seconds of the process (user + system).
+    pub cpu_s: f64,
+    /// Wall seconds.
+    pub wall_s: f64,
+}
+
+/// Runs `cmd` (blocking) with stdout and stderr in `dir/ccx.log`.
+pub fn run_logged(mut cmd: Command, dir: &Path) -> Result<CcxProcess, CalculixError> {
     let logp = dir.join("ccx.log");
-    let log = std::fs::File::create(&logp).map_err(|source| CalculixError::Io {
+    let io = |source| CalculixError::Io {
         path: logp.clone(),
         source,
-    })?;
-    let log2 = log.try_clone().map_err(|source| CalculixError::Io {
-        path: logp.clone(),
-        source,
-    })?;
+    };
+    let log = std::fs::File::create(&logp).map_err(io)?;
+    let log2 = log.try_clone().map_err(io)?;
     let cpu0 = children_cpu_s();
     let t0 = Instant::now();
     let status = cmd
@@ -676,22 +729,12 @@ pub fn run_blocking(m: &AxiSphereModel, dir: &Path) -> Result<CcxRun, CalculixEr
         .map_err(|e| CalculixError::MissingProgram(e.to_string()))?;
     let wall_s = t0.elapsed().as_secs_f64();
     let cpu_s = children_cpu_s() - cpu0;
-    let curve = read_curve(dir, m)?;
     let logtext = std::fs::read_to_string(&logp).unwrap_or_default();
-    let increments = logtext.matches(" increment size=").count();
-    let completed = status.success()
-        && curve
-            .last()
-            .is_some_and(|p| p.0 >= m.depth_max_mm * (1.0 - 1e-6));
-    Ok(CcxRun {
-        model: m.clone(),
-        mesh,
-        curve,
-        completed,
-        increments,
+    Ok(CcxProcess {
+        success: status.success(),
+        increments: logtext.matches(" increment size=").count(),
         cpu_s,
         wall_s,
-        ccx_version: version,
     })
 }
 

@@ -3,6 +3,7 @@
 
 pub mod backend;
 pub mod calculix;
+pub mod calculix3d;
 pub mod error;
 pub mod job;
 pub mod levels;

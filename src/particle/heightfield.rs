@@ -35,19 +35,22 @@ pub fn lower_surface_height_field(
     )
 }
 
-/// [`lower_surface_height_field`] with the ray-casting structure chosen:
-/// `shared_bvh` casts rotated rays on one body-frame BVH kept per particle
-/// (what meshes above [`LARGE_MESH_TRIANGLES`] use), otherwise the mesh is
-/// rotated and a BVH built for this call. Both give the same field up to
-/// round-off.
-pub fn lower_surface_height_field_with(
-    p: &Particle,
-    r_body: &Vector3<f64>,
-    half_width_m: f64,
-    n: usize,
-    shared_bvh: bool,
-) -> HeightField {
-    let n = n.max(2);
+/// The frame of an FE job's indenter: the particle rotated by R*(α, β) of
+/// `r_body` (docs/model.md §1.1) and shifted so that its lowest point (the
+/// centre of the lowest vertices) sits at the origin: x' = rot·x − shift.
+pub struct PosedFrame {
+    /// The rotation R*.
+    pub rot: nalgebra::Matrix3<f64>,
+    /// The rotated body-frame vertices (not shifted), m.
+    pub rotated: Vec<Point3<f64>>,
+    /// (centre x, centre y, z) of the lowest vertices after rotation, m.
+    pub shift: Vector3<f64>,
+    /// Height of the rotated particle (z extent), m.
+    pub size: f64,
+}
+
+/// The [`PosedFrame`] of `p` pressed along −`r_body`.
+pub fn posed_frame(p: &Particle, r_body: &Vector3<f64>) -> PosedFrame {
     let (alpha, beta) = angles_from_r(r_body);
     let rot = rotation_star(alpha, beta);
     let rotated: Vec<Point3<f64>> = p.vertices_body_m.iter().map(|v| rot * v).collect();
@@ -64,7 +67,34 @@ pub fn lower_surface_height_field_with(
         cy += v.y;
         k += 1;
     }
-    let (cx, cy) = (cx / k as f64, cy / k as f64);
+    PosedFrame {
+        rot,
+        rotated,
+        shift: Vector3::new(cx / k as f64, cy / k as f64, z_min),
+        size,
+    }
+}
+
+/// [`lower_surface_height_field`] with the ray-casting structure chosen:
+/// `shared_bvh` casts rotated rays on one body-frame BVH kept per particle
+/// (what meshes above [`LARGE_MESH_TRIANGLES`] use), otherwise the mesh is
+/// rotated and a BVH built for this call. Both give the same field up to
+/// round-off.
+pub fn lower_surface_height_field_with(
+    p: &Particle,
+    r_body: &Vector3<f64>,
+    half_width_m: f64,
+    n: usize,
+    shared_bvh: bool,
+) -> HeightField {
+    let n = n.max(2);
+    let PosedFrame {
+        rot,
+        rotated,
+        shift,
+        size,
+    } = posed_frame(p, r_body);
+    let (cx, cy, z_min) = (shift.x, shift.y, shift.z);
     let d = 2.0 * half_width_m / (n - 1) as f64;
     if shared_bvh {
         // One BVH of the body-frame mesh per particle; rays rotated into it.
