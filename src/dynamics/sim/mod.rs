@@ -1124,7 +1124,9 @@ fn error_norm(model: &Model, y0: &[f64], y1: &[f64], err: &[f64], rtol: f64) -> 
     let sc_v = rtol * SCALE_V_M_PER_S;
     e = e.max(err[0].abs() / sc_z).max(err[1].abs() / sc_v);
     let sc_p = rtol * SCALE_PHI_RAD;
-    for &k in &model.active {
+    // Only an awake particle can roll (an asleep one is carried), so the
+    // awake list holds every rolling angle the step integrates.
+    for &k in &model.awake {
         if model.slots[k].st.motion == Motion::Rolling && model.slots[k].pending.is_none() {
             let s = sc_p * (1.0 + y0[3 + k].abs().max(y1[3 + k].abs()));
             e = e.max(err[3 + k].abs() / s);

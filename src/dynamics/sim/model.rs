@@ -584,6 +584,18 @@ impl<'a> Model<'a> {
         let table = self.table_of(k);
         let tri = &self.tri;
         let slot = &mut self.slots[k];
+        if slot.pending.is_none() && slot.st.motion == Motion::Carried {
+            // Carried and clear of the gap: no force, and the clearance
+            // from the cached h*(0) (the same number the curve gives: both
+            // come from `ip`), without looking into the table.
+            let h = local_gap_m(tri, &slot.st, t, z2);
+            if h >= slot.h0_m {
+                return PForce {
+                    clearance_m: h - slot.h0_m,
+                    ..Default::default()
+                };
+            }
+        }
         let speed1 = self.omega_l * slot.st.rho_m;
         let pending = slot.pending.is_some();
         // A pending flip selects the state by time and supplies Φ.
