@@ -205,10 +205,21 @@ impl Model<'_> {
             None
         };
         let (z0, z1) = (ends.y0[0], ends.y1[0]);
+        if let Some(tr) = self.slots[k].transit.filter(|tr| !tr.enters) {
+            // An exit inside the step: past it the clearance is frozen (no
+            // event), so the end value says nothing; test the exit point.
+            let s_e = (tr.t_e - t) / tau;
+            if s_e > 0.0 && s_e < 1.0 {
+                let (c, fired) = self.event_state(k, tr.t_e, ends.interp(s_e, 0), 0.0);
+                if fired {
+                    hi = Some((s_e, margin(c)));
+                }
+            }
+        }
         if let Some((s, c_model)) =
             clearance_extremum(sign, tau, z0, ends.f0[0], z1, ends.f1[0], c0, c1)
         {
-            if fires(c_model) {
+            if fires(c_model) && hi.is_none_or(|(s_hi, _)| s < s_hi) {
                 let (c, fired) =
                     self.event_state(k, t + s * tau, ends.interp(s, 0), ends.interp(s, 3 + k));
                 if fired {
@@ -312,6 +323,11 @@ impl Model<'_> {
         if !self.slots[k].members.is_empty() {
             return false;
         }
+        // A flip before an exit taken inside the step changes the exit.
+        let transit = self.slots[k].transit;
+        if transit.is_some_and(|tr| !tr.enters) {
+            return false;
+        }
         let pre = &self.slots[k].st;
         let to = match pre.motion {
             Motion::Carried => Motion::Rolling,
@@ -336,10 +352,18 @@ impl Model<'_> {
             self.omega_l
         };
         let slot = &self.slots[k];
+        // After an entry inside the step (before t_e: no event is located
+        // off the footprint) the particle is in the entered interval.
+        let (current, next_interval) = if transit.is_some() {
+            post.in_footprint = true;
+            (Some(slot.next_interval), slot.next_interval + 1)
+        } else {
+            (slot.current, slot.next_interval)
+        };
         let (t_pos, _) = next_positional(
             &post,
-            slot.current,
-            slot.next_interval,
+            current,
+            next_interval,
             self.sector.theta_max_rad,
             t_e,
         );

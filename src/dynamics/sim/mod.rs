@@ -89,6 +89,10 @@ pub struct Counters {
     /// ending it (`EventSteps::InStep`: the particle carries no force across
     /// the event; included in the entries and exits).
     pub positional_in_step: u64,
+    /// Of those, the entries and exits of particles the gap may reach, which
+    /// are evaluated across the event (no force at the event point: h*(0)
+    /// below every z2 of the step plus the chamfer rise there).
+    pub positional_transits: u64,
     /// Trial steps dropped because the gap of the step could reach a
     /// particle whose entry or exit was taken inside it (the step is retaken
     /// ending at that event).
@@ -493,6 +497,7 @@ pub fn simulate_mixture(
             && reentries_far_from_footprint(&tri_check, &sector, h_max),
         free_positional: cfg.event_steps == EventSteps::InStep,
         in_step_positional: std::collections::VecDeque::new(),
+        transit_in: Vec::new(),
         in_step_block_t_s: f64::INFINITY,
         last_z_low_m: f64::NEG_INFINITY,
         pending: Vec::with_capacity(n),
@@ -559,6 +564,7 @@ pub fn simulate_mixture(
             asleep: false,
             members: Vec::new(),
             pending: None,
+            transit: None,
         });
         model.set_motion(k, Motion::Carried);
         model.locate(k, 0.0);
@@ -623,7 +629,7 @@ pub fn simulate_mixture(
             // of the sleep pass for the lowest z2 of the step).
             let tau_g = tau.min(h_max);
             let margin = 2.0 * y[1].abs() * tau_g + f0[1].abs() * tau_g * tau_g + 1e-9 * y[0].abs();
-            model.gather_in_step_positional(y[0] - margin, t + tau_g);
+            model.gather_in_step_positional(y[0] - margin, t + tau_g, &y, &mut f0, &mut lin0);
         }
         // Next scheduled positional event that ends a step.
         let t_pos = model.next_positional_t();
@@ -1001,10 +1007,13 @@ fn sample_step(
     while let Some((tr, k, footprint)) = model.pop_free_due(t1) {
         out.sample(model, t0, y, y1, f0, f1, step, tr);
         let enters = model.slots[k].next_kind == PosEvent::Enter;
+        let transit = model.end_transit(k);
         model.positional_event(k, tr, y);
         if footprint {
             model.c.positional_in_step += 1;
-            if enters {
+            if transit {
+                model.c.positional_transits += 1;
+            } else if enters {
                 model.enter_asleep(k);
             }
         }

@@ -48,6 +48,40 @@ pub(super) struct Slot {
     pub(super) members: Vec<Member>,
     /// A contact flip inside the current step (see [`PendingFlip`]).
     pub(super) pending: Option<Box<PendingFlip>>,
+    /// A footprint entry or exit inside the current step at which the
+    /// particle is evaluated (see [`Transit`]).
+    pub(super) transit: Option<Transit>,
+}
+
+/// A footprint entry or exit of a carried particle inside the step being
+/// taken (`EventSteps::InStep`) that the gap may reach but that carries no
+/// force at the event: its zero-force height h*(0) lies below every z2 of
+/// the step plus the chamfer rise at the entry or exit point. The force is
+/// then continuous across the event (zero on the far side and at the
+/// event), and the particle is evaluated over the step: on the footprint
+/// side as usual (an entering particle may become loaded further in, a
+/// continuous onset located like any other), on the far side with no force
+/// and the clearance `z2 + rise − h*(0)` (> 0, no event) of the event point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Transit {
+    /// Event time, s.
+    pub(super) t_e: f64,
+    /// An entry (off the footprint before `t_e`), else an exit (off after).
+    pub(super) enters: bool,
+    /// The chamfer rise at the entry or exit point, m.
+    pub(super) rise_m: f64,
+}
+
+impl Transit {
+    /// Whether time t lies on the far side (off the footprint).
+    #[inline]
+    pub(super) fn off_at(&self, t: f64) -> bool {
+        if self.enters {
+            t < self.t_e
+        } else {
+            t > self.t_e
+        }
+    }
 }
 
 /// A contact flip of one particle at time `t_e` inside the step being
@@ -213,7 +247,8 @@ pub(super) struct Model<'a> {
     /// tallest first; an entry is current while the slot is asleep with
     /// that height.
     pub(super) sleepers: BinaryHeap<(u64, usize)>,
-    /// The evaluated particles `awake` ∪ `held`, increasing k.
+    /// The evaluated particles: `awake` ∪ `held` in increasing k, then
+    /// `transit_in`.
     pub(super) listed: Vec<usize>,
     /// The state components a step works on: 0, 1, 2 and 3 + k for k in `listed`.
     pub(super) state_idx: Vec<usize>,
@@ -234,6 +269,9 @@ pub(super) struct Model<'a> {
     /// The entries and exits taken out of `queue` for the step being taken
     /// ([`Self::gather_in_step_positional`]), earliest first.
     pub(super) in_step_positional: std::collections::VecDeque<(f64, usize)>,
+    /// The particles entering the footprint inside the step with a
+    /// [`Transit`] (evaluated over the step, after `awake` and `held`).
+    pub(super) transit_in: Vec<usize>,
     /// Entries and exits at or after this time end the step (set when one
     /// inside a trial step turned out to be reached by the gap), s.
     pub(super) in_step_block_t_s: f64,
@@ -289,6 +327,7 @@ impl<'a> Model<'a> {
                 j += 1;
             }
         }
+        self.listed.extend_from_slice(&self.transit_in);
         self.state_idx.clear();
         self.state_idx.extend([0, 1, 2]);
         self.state_idx.extend(self.listed.iter().map(|k| 3 + k));
@@ -501,10 +540,28 @@ impl<'a> Model<'a> {
     /// force and has no contact event on either side of the event: the
     /// right-hand side of the step does not see it (an entry does not
     /// interfere, an exit carries no force), as for an asleep particle.
-    pub(super) fn gather_in_step_positional(&mut self, z2_limit_m: f64, horizon_s: f64) {
+    ///
+    /// One may also, with a [`Transit`], when h*(0) lies below `z2_limit_m`
+    /// plus the chamfer rise at the entry or exit point (a single particle,
+    /// not a sample body): no force at the event, so the force is
+    /// continuous across it, and the particle is evaluated over the step.
+    /// An entering one is added to `transit_in`, and its entries of `f`,
+    /// `lin` at the step start (state `y`) are set (rolling rate 0, the
+    /// clearance of the entry point).
+    pub(super) fn gather_in_step_positional(
+        &mut self,
+        z2_limit_m: f64,
+        horizon_s: f64,
+        y: &[f64],
+        f: &mut [f64],
+        lin: &mut Linearisation,
+    ) {
         while let Some((te, k)) = self.in_step_positional.pop_front() {
+            self.slots[k].transit = None;
             self.queue.push(Reverse((te.to_bits(), k)));
         }
+        let had_transit_in = !self.transit_in.is_empty();
+        self.transit_in.clear();
         let theta_max = self.sector.theta_max_rad;
         while let Some(&Reverse((bits, k))) = self.queue.peek() {
             let s = &self.slots[k];
@@ -533,27 +590,66 @@ impl<'a> Model<'a> {
                 }
                 _ => break,
             };
-            let free = s.st.motion == Motion::Carried
-                && s.h0_m < z2_limit_m
-                && w > 0.0
-                && te + dtheta / w > horizon_s;
-            if !free {
+            let movable = s.st.motion == Motion::Carried && w > 0.0 && te + dtheta / w > horizon_s;
+            if !movable {
                 break;
+            }
+            if !(s.h0_m < z2_limit_m) {
+                // The entry or exit point (θ at te) and its chamfer rise.
+                let enters = s.next_kind == PosEvent::Enter;
+                let theta_e = s.st.theta_rad(te);
+                let [_, y_e] = self.tri.position_m(s.st.rho_m, theta_e);
+                let rise_m = self.tri.chamfer_rise_m(y_e);
+                if !(s.h0_m < z2_limit_m + rise_m) || !s.members.is_empty() {
+                    break;
+                }
+                self.slots[k].transit = Some(Transit {
+                    t_e: te,
+                    enters,
+                    rise_m,
+                });
+                if enters {
+                    self.transit_in.push(k);
+                    f[3 + k] = 0.0;
+                    lin.jac.dphi_dz[k] = 0.0;
+                    lin.clearance_m[k] = y[0] + rise_m - self.slots[k].h0_m;
+                }
             }
             self.queue.pop();
             self.in_step_positional.push_back((te, k));
+        }
+        if had_transit_in || !self.transit_in.is_empty() {
+            self.rebuild_listed();
         }
     }
 
     /// The earliest entry or exit taken for the step that falls at or before
     /// `t1_s` and whose particle the last trial step's gap may reach
-    /// (h*(0) ≥ [`Self::last_z_low_m`]), or None.
+    /// (h*(0) ≥ [`Self::last_z_low_m`], plus the chamfer rise at the event
+    /// point for a [`Transit`]: a force at the event), or None.
     pub(super) fn in_step_positional_reached(&self, t1_s: f64) -> Option<f64> {
         self.in_step_positional
             .iter()
             .take_while(|&&(te, _)| te <= t1_s)
-            .find(|&&(_, k)| !(self.slots[k].h0_m < self.last_z_low_m))
+            .find(|&&(_, k)| {
+                let s = &self.slots[k];
+                let rise = s.transit.map_or(0.0, |tr| tr.rise_m);
+                !(s.h0_m < self.last_z_low_m + rise)
+            })
             .map(|&(te, _)| te)
+    }
+
+    /// Before particle k's entry or exit taken inside the accepted step is
+    /// processed: ends its [`Transit`]; returns whether it had one.
+    pub(super) fn end_transit(&mut self, k: usize) -> bool {
+        let Some(tr) = self.slots[k].transit.take() else {
+            return false;
+        };
+        if tr.enters {
+            self.transit_in.retain(|&j| j != k);
+            self.rebuild_listed();
+        }
+        true
     }
 
     /// After an entry taken inside the step: particle k is carried below
@@ -584,6 +680,12 @@ impl<'a> Model<'a> {
         let table = self.table_of(k);
         let tri = &self.tri;
         let slot = &mut self.slots[k];
+        if let Some(tr) = slot.transit.filter(|tr| tr.off_at(t)) {
+            return PForce {
+                clearance_m: z2 + tr.rise_m - slot.h0_m,
+                ..Default::default()
+            };
+        }
         if slot.pending.is_none() && slot.st.motion == Motion::Carried {
             // Carried and clear of the gap: no force, and the clearance
             // from the cached h*(0) (the same number the curve gives: both
@@ -756,12 +858,15 @@ impl<'a> Model<'a> {
         let (z2, v) = (y[0], y[1]);
         let (mut f_n, mut a, mut b) = (0.0, 0.0, 0.0);
         let n_active = self.awake.len();
-        for i in 0..n_active + self.held.len() {
+        let n_held = self.held.len();
+        for i in 0..n_active + n_held + self.transit_in.len() {
             // Held particles carry load too (module docs, "inlet hold").
             let k = if i < n_active {
                 self.awake[i]
-            } else {
+            } else if i < n_active + n_held {
                 self.held[i - n_active]
+            } else {
+                self.transit_in[i - n_active - n_held]
             };
             let p = self.particle_force(k, t, z2, v, y[3 + k]);
             self.c.particle_force_evaluations += 1;

@@ -108,6 +108,7 @@ impl Model<'_> {
                 asleep: false,
                 members,
                 pending: None,
+                transit: None,
             });
             self.set_motion(b, Motion::Carried);
             self.locate(b, 0.0);
