@@ -25,25 +25,21 @@ fn rot(a: f64, b: f64, g: f64) -> [[f64; 3]; 3] {
     ]
 }
 
-/// Five ellipsoids under the flat face (no re-entry within the horizon):
-/// the specimen falls on them, they roll, lift it and release.
-fn five(t: &CurveTable, rtol: f64, events: EventSteps) -> SimResult {
-    let init: Vec<InitialParticle> = [
-        (0.095, -0.060, rot(0.4, 0.3, 0.1)),
-        (0.100, -0.030, rot(1.3, -0.6, 2.0)),
-        (0.106, -0.045, rot(-0.8, 1.1, 4.0)),
-        (0.098, -0.015, rot(0.2, -1.2, 1.0)),
-        (0.103, -0.070, rot(2.1, 0.5, 5.5)),
-    ]
-    .into_iter()
-    .map(|(rho_m, theta_rad, rot_body_to_world)| InitialParticle {
-        rho_m,
-        theta_rad,
-        rot_body_to_world,
-    })
-    .collect();
+/// The five ellipsoids' initial states (ρ, θ, rotation).
+const FIVE: [(f64, f64, (f64, f64, f64)); 5] = [
+    (0.095, -0.060, (0.4, 0.3, 0.1)),
+    (0.100, -0.030, (1.3, -0.6, 2.0)),
+    (0.106, -0.045, (-0.8, 1.1, 4.0)),
+    (0.098, -0.015, (0.2, -1.2, 1.0)),
+    (0.103, -0.070, (2.1, 0.5, 5.5)),
+];
+
+/// The configuration of the five-ellipsoid runs with `n` particles: the
+/// specimen (100 N) starts 2.3 mm above the disc, 12 mm of travel, the
+/// particles are prescribed (no redraw), no histories.
+fn five_config(n: usize, rtol: f64, events: EventSteps) -> SimConfig {
     let mut cfg = SimConfig {
-        n_particles: init.len(),
+        n_particles: n,
         f_g_n: 100.0,
         h0_initial_m: 2.3e-3,
         rtol,
@@ -54,7 +50,21 @@ fn five(t: &CurveTable, rtol: f64, events: EventSteps) -> SimResult {
     };
     cfg.effects.initial_overlap_redraw = false;
     cfg.effects.particle_histories = false;
-    simulate_with(&cfg, t, &init).unwrap()
+    cfg
+}
+
+/// Five ellipsoids under the flat face (no re-entry within the horizon):
+/// the specimen falls on them, they roll, lift it and release.
+fn five(t: &CurveTable, rtol: f64, events: EventSteps) -> SimResult {
+    let init: Vec<InitialParticle> = FIVE
+        .into_iter()
+        .map(|(rho_m, theta_rad, (a, b, g))| InitialParticle {
+            rho_m,
+            theta_rad,
+            rot_body_to_world: rot(a, b, g),
+        })
+        .collect();
+    simulate_with(&five_config(init.len(), rtol, events), t, &init).unwrap()
 }
 
 fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -274,24 +284,25 @@ fn an_in_step_run_is_reproducible() {
     assert_eq!(a.counters, b.counters);
 }
 
-/// The five ellipsoids of [`five`] and, with `small`, four grains at 0.3×
-/// their size (h*(0) ≤ 1.5 mm, far below the gap): three placed before the
-/// inlet enter the footprint within the horizon, one near the outlet
-/// leaves it; none of them ever touches the specimen.
-fn five_with_small(t: &CurveTable, rtol: f64, events: EventSteps, small: bool) -> SimResult {
-    let big = [
-        (0.095, -0.060, rot(0.4, 0.3, 0.1)),
-        (0.100, -0.030, rot(1.3, -0.6, 2.0)),
-        (0.106, -0.045, rot(-0.8, 1.1, 4.0)),
-        (0.098, -0.015, rot(0.2, -1.2, 1.0)),
-        (0.103, -0.070, rot(2.1, 0.5, 5.5)),
-    ];
-    let little = [
-        (0.097, -0.115, rot(0.7, 0.2, 3.0)),
-        (0.102, -0.130, rot(-0.3, 0.9, 1.5)),
-        (0.099, -0.160, rot(1.9, -0.4, 0.5)),
-        (0.102, 0.050, rot(1.1, 0.8, 2.5)),
-    ];
+/// The four small grains of [`five_with_small`]: 0.3× the ellipsoids'
+/// size (h*(0) ≤ 1.5 mm, far below the gap); three placed before the inlet
+/// enter the footprint within the horizon, one near the outlet leaves it.
+const LITTLE: [(f64, f64, (f64, f64, f64)); 4] = [
+    (0.097, -0.115, (0.7, 0.2, 3.0)),
+    (0.102, -0.130, (-0.3, 0.9, 1.5)),
+    (0.099, -0.160, (1.9, -0.4, 0.5)),
+    (0.102, 0.050, (1.1, 0.8, 2.5)),
+];
+
+/// The five ellipsoids of [`five`] and `grains` (ρ, θ, rotation) of a
+/// second kind at `scale`× their size.
+fn five_with(
+    t: &CurveTable,
+    rtol: f64,
+    events: EventSteps,
+    grains: &[(f64, f64, (f64, f64, f64))],
+    scale: f64,
+) -> SimResult {
     let d_ref = 2.0e-3;
     let mut kinds = vec![ParticleKind {
         name: "ellipsoid".into(),
@@ -300,27 +311,27 @@ fn five_with_small(t: &CurveTable, rtol: f64, events: EventSteps, small: bool) -
         reference_size_m: d_ref,
         fraction: 1.0,
     }];
-    let n = if small { 9 } else { 5 };
-    if small {
-        kinds[0].fraction = 5.0 / 9.0;
+    let n = FIVE.len() + grains.len();
+    if !grains.is_empty() {
+        kinds[0].fraction = FIVE.len() as f64 / n as f64;
         kinds.push(ParticleKind {
-            name: "small".into(),
+            name: "grain".into(),
             table: t,
             size: SizeDistribution::Table {
-                sizes_m: vec![0.2999 * d_ref, 0.3001 * d_ref],
+                sizes_m: vec![(scale - 1e-4) * d_ref, (scale + 1e-4) * d_ref],
                 cumulative: vec![0.0, 1.0],
             },
             reference_size_m: d_ref,
-            fraction: 4.0 / 9.0,
+            fraction: grains.len() as f64 / n as f64,
         });
     }
     let fractions: Vec<f64> = kinds.iter().map(|k| k.fraction).collect();
-    let seed = SimConfig::default().seed;
-    let (mut b, mut l) = (big.iter(), little.iter());
-    let init: Vec<InitialParticle> = tribo::dynamics::assign_kinds(n, &fractions, seed)
+    let cfg = five_config(n, rtol, events);
+    let (mut b, mut l) = (FIVE.iter(), grains.iter());
+    let init: Vec<InitialParticle> = tribo::dynamics::assign_kinds(n, &fractions, cfg.seed)
         .into_iter()
         .map(|kind| {
-            let &(rho_m, theta_rad, rot_body_to_world) = if kind == 0 {
+            let &(rho_m, theta_rad, (a, b_, g)) = if kind == 0 {
                 b.next().unwrap()
             } else {
                 l.next().unwrap()
@@ -328,24 +339,18 @@ fn five_with_small(t: &CurveTable, rtol: f64, events: EventSteps, small: bool) -
             InitialParticle {
                 rho_m,
                 theta_rad,
-                rot_body_to_world,
+                rot_body_to_world: rot(a, b_, g),
             }
         })
         .collect();
-    let mut cfg = SimConfig {
-        n_particles: n,
-        f_g_n: 100.0,
-        h0_initial_m: 2.3e-3,
-        rtol,
-        travel_m: 0.012,
-        output_dt_s: 1e-4,
-        event_steps: events,
-        seed,
-        ..Default::default()
-    };
-    cfg.effects.initial_overlap_redraw = false;
-    cfg.effects.particle_histories = false;
     simulate_mixture(&cfg, &kinds, &init).unwrap()
+}
+
+/// [`five_with`] the small grains [`LITTLE`] (or without them): none of
+/// them ever touches the specimen.
+fn five_with_small(t: &CurveTable, rtol: f64, events: EventSteps, small: bool) -> SimResult {
+    let grains: &[_] = if small { &LITTLE } else { &[] };
+    five_with(t, rtol, events, grains, 0.3)
 }
 
 /// Grains that enter and leave the footprint without touching the
@@ -421,4 +426,64 @@ fn entries_and_exits_without_force_fall_inside_the_steps_and_change_nothing() {
     let d_f = (mean(&r.timeseries.fn_n) - mean(&ts.fn_n)).abs();
     assert!(d_h < 10.0 * rtol * 1e-3, "{d_h:e}");
     assert!(d_f < 10.0 * rtol * 100.0, "{d_f:e}");
+}
+
+/// Four grains at 1.1× the ellipsoids' size: three placed before the inlet
+/// enter within the horizon, one in the outlet chamfer leaves it (it starts
+/// loaded and lifts the specimen). Some of them are taller than the gap but
+/// clear it at the event point under the chamfer.
+const MEDIUM: [(f64, f64, (f64, f64, f64)); 4] = [
+    (0.097, -0.112, (0.7, 0.2, 3.0)),
+    (0.102, -0.125, (-0.3, 0.9, 1.5)),
+    (0.099, -0.140, (1.9, -0.4, 0.5)),
+    (0.101, 0.0965, (0.0, 1.57, 0.0)),
+];
+
+/// Entries and exits of grains that the gap reaches but that carry no
+/// force at the event point (under a chamfer) fall inside the step in
+/// `in_step`, the grain evaluated across the event: the force is
+/// continuous there, so `in_step` converges to the `exact` reference as
+/// the tolerance tightens, like the flips inside a step.
+#[test]
+fn entries_and_exits_under_the_chamfers_inside_the_step_converge_to_the_exact_scheme() {
+    let lib = ellipsoid();
+    let t = CurveTable::new(&lib, "analytic").unwrap();
+    let run = |rtol, events| five_with(&t, rtol, events, &MEDIUM, 1.1);
+    let reference = run(1e-9, EventSteps::Exact);
+    let cr = &reference.counters;
+    assert_eq!((cr.positional_in_step, cr.positional_transits), (0, 0));
+    let mut errs = Vec::new();
+    for rtol in [1e-5, 1e-6, 1e-7] {
+        let r = run(rtol, EventSteps::InStep);
+        let c = &r.counters;
+        let e_h = max_abs_diff(&r.timeseries.h0_m, &reference.timeseries.h0_m);
+        let d_mean_f = (mean(&r.timeseries.fn_n) - mean(&reference.timeseries.fn_n)).abs();
+        println!(
+            "rtol {rtol:e}: max |Δh0| {e_h:.3e} m, |Δ mean F_N| {d_mean_f:.3e} N against the \
+             reference; entries {}, exits {}, inside a step {} (evaluated across {}), \
+             retakes {}, onsets {}, steps {} (reference {})",
+            c.footprint_entries,
+            c.footprint_exits,
+            c.positional_in_step,
+            c.positional_transits,
+            c.positional_in_step_retakes,
+            c.contact_onsets,
+            c.steps_accepted,
+            cr.steps_accepted
+        );
+        // The grains' entries and exits all happen, in both schemes.
+        assert_eq!(
+            (c.footprint_entries, c.footprint_exits),
+            (cr.footprint_entries, cr.footprint_exits)
+        );
+        // An entry and an exit under a chamfer fall inside a step with
+        // the grain evaluated across them.
+        assert!(c.positional_transits >= 2, "rtol {rtol:e}: {c:?}");
+        errs.push((e_h, d_mean_f));
+    }
+    for w in errs.windows(2) {
+        assert!(w[1].0 < 0.5 * w[0].0, "{errs:?}");
+    }
+    assert!(errs[2].0 < 1e-8, "{errs:?}");
+    assert!(errs[2].1 < 1e-5 * 100.0, "{errs:?}");
 }
