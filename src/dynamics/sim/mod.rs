@@ -746,13 +746,10 @@ pub fn simulate_mixture(
                 model.in_step_block_t_s = f64::INFINITY;
                 model.rhs(te, &y1, &mut f1, Some(&mut lin1));
                 model.c.steps_to_events += 1;
-                sample_step(&mut out, &mut model, t, &mut y, &y1, &f0, &f1, s2, te);
-                accept(&mut model, s2);
-                t = te;
-                copy_listed(&model.state_idx, &y1, &mut y);
-                check_above_disc(t, &y, config)?;
-                std::mem::swap(&mut f0, &mut f1);
-                std::mem::swap(&mut lin0, &mut lin1);
+                let (f, lin) = (&mut [&mut f0, &mut f1], &mut [&mut lin0, &mut lin1]);
+                advance(
+                    &mut out, &mut model, config, &mut t, &mut y, &y1, f, lin, s2, te,
+                )?;
                 model.event_and_update(k, t, &mut y, &mut f0, &mut lin0);
                 tau = tau_prop.max(s2);
                 continue;
@@ -766,13 +763,10 @@ pub fn simulate_mixture(
         }
         model.in_step_block_t_s = f64::INFINITY;
         // Accept the full step.
-        sample_step(&mut out, &mut model, t, &mut y, &y1, &f0, &f1, step, t1);
-        accept(&mut model, step);
-        t = t1;
-        copy_listed(&model.state_idx, &y1, &mut y);
-        check_above_disc(t, &y, config)?;
-        std::mem::swap(&mut f0, &mut f1);
-        std::mem::swap(&mut lin0, &mut lin1);
+        let (f, lin) = (&mut [&mut f0, &mut f1], &mut [&mut lin0, &mut lin1]);
+        advance(
+            &mut out, &mut model, config, &mut t, &mut y, &y1, f, lin, step, t1,
+        )?;
         if !model.pending.is_empty() {
             model.apply_pending(t, &mut y, &mut f0, &mut lin0);
         }
@@ -901,6 +895,20 @@ struct StepBuffers<'b> {
     lin1: &'b mut Linearisation,
 }
 
+impl StepBuffers<'_> {
+    /// The ends of the trial step from (t0, y0) of size `tau_s` in the buffers.
+    fn ends<'s>(&'s self, t0_s: f64, tau_s: f64, y0: &'s [f64]) -> StepEnds<'s> {
+        StepEnds {
+            t0_s,
+            tau_s,
+            y0,
+            y1: self.y1,
+            f0: self.f0,
+            f1: self.f1,
+        }
+    }
+}
+
 /// Outcome of [`retake_in_step`].
 enum Retake {
     /// The step with the flips inside it passed (error norm); the flips
@@ -939,14 +947,7 @@ fn retake_in_step(
             return Retake::EndsAtEvent;
         }
         {
-            let ends = StepEnds {
-                t0_s: t,
-                tau_s: step,
-                y0: y,
-                y1: b.y1,
-                f0: b.f0,
-                f1: b.f1,
-            };
+            let ends = b.ends(t, step, y);
             for &(te, k) in events.iter() {
                 if !model.set_pending(k, te.min(t1), &ends, t1) {
                     model.clear_pending();
@@ -964,20 +965,7 @@ fn retake_in_step(
             model.clear_pending();
             return Retake::EndsAtEvent;
         }
-        collect_events(
-            model,
-            &StepEnds {
-                t0_s: t,
-                tau_s: step,
-                y0: y,
-                y1: b.y1,
-                f0: b.f0,
-                f1: b.f1,
-            },
-            b.lin0,
-            b.lin1,
-            events,
-        );
+        collect_events(model, &b.ends(t, step, y), b.lin0, b.lin1, events);
         if events.is_empty() {
             return Retake::Accepted(e2);
         }
@@ -1095,11 +1083,36 @@ fn segment_rectangle_distance_m(a: [f64; 2], b: [f64; 2], hx: f64, hy: f64) -> f
         .fold(f64::INFINITY, f64::min)
 }
 
-fn accept(model: &mut Model, step: f64) {
+/// Accepts the trial step from (t, y) of size `step` ending at t1 with the
+/// state `y1` (`f[1]`, `lin[1]` evaluated there): samples it (processing
+/// the events inside it), counts it and moves t, y, `f[0]`, `lin[0]` to
+/// its end.
+#[allow(clippy::too_many_arguments)]
+fn advance(
+    out: &mut Outputs,
+    model: &mut Model,
+    config: &SimConfig,
+    t: &mut f64,
+    y: &mut [f64],
+    y1: &[f64],
+    f: &mut [&mut Vec<f64>; 2],
+    lin: &mut [&mut Linearisation; 2],
+    step: f64,
+    t1: f64,
+) -> Result<(), DynamicsError> {
+    sample_step(out, model, *t, y, y1, f[0], f[1], step, t1);
     model.c.steps_accepted += 1;
     model.c.footprint_particle_steps += (model.active.len() + model.held.len()) as u64;
     model.c.min_step_s = model.c.min_step_s.min(step);
     model.c.max_step_s = model.c.max_step_s.max(step);
+    *t = t1;
+    copy_listed(&model.state_idx, y1, y);
+    check_above_disc(*t, y, config)?;
+    let [f0, f1] = f;
+    std::mem::swap(*f0, *f1);
+    let [lin0, lin1] = lin;
+    std::mem::swap(*lin0, *lin1);
+    Ok(())
 }
 
 /// `dst[i] = src[i]` for the state components a step works on.
