@@ -13,7 +13,9 @@
 //! s·d_ref (a ±0.1 % table distribution, `[particle.size]`).
 //!
 //! Printed per n_p: CPU time, steps (accepted, rejected, ended at an
-//! event; right-hand sides per accepted step), events, the mean number of particles
+//! event; right-hand sides per accepted step), events (`pos_in`: entries and
+//! exits inside a step, `transit` of them with the particle evaluated
+//! across the event), the mean number of particles
 //! under or held at the footprint n_fp (per accepted step) and of the
 //! particles evaluated per right-hand side n_eval, the cost per
 //! simulated second and per particle at the footprint, mean h0 / s, and at
@@ -82,7 +84,7 @@ fn main() {
         events.name()
     );
     println!(
-        "{:>6} {:>7} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>11} {:>12} {:>9} {:>8}",
+        "{:>6} {:>7} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8} {:>11} {:>12} {:>9} {:>8}",
         "n_p",
         "s",
         "cpu_s",
@@ -95,6 +97,7 @@ fn main() {
         "in_step",
         "pos_evts",
         "pos_in",
+        "transit",
         "n_fp",
         "n_eval",
         "cpu_s/sim_s",
@@ -137,7 +140,7 @@ fn main() {
         let n_eval = c.particle_force_evaluations as f64 / c.rhs_evaluations as f64;
         let per_sim = cpu / t_sim;
         println!(
-            "{:>6} {:>7.4} {:>9.3} {:>9.3} {:>9} {:>8} {:>8} {:>8.2} {:>8} {:>8} {:>9} {:>8} {:>8.1} {:>8.1} {:>11.4} {:>12.2} {:>9.4} {:>8.4}",
+            "{:>6} {:>7.4} {:>9.3} {:>9.3} {:>9} {:>8} {:>8} {:>8.2} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8.1} {:>8.1} {:>11.4} {:>12.2} {:>9.4} {:>8.4}",
             n,
             s,
             cpu,
@@ -150,6 +153,7 @@ fn main() {
             c.flips_in_step,
             c.footprint_entries + c.footprint_exits + c.reentries + c.inlet_holds,
             c.positional_in_step,
+            c.positional_transits,
             n_fp,
             n_eval,
             per_sim,

@@ -548,6 +548,7 @@ pub fn run_scene(
             "event_steps": scene.integrator.event_steps,
             "flips_in_step": dyn_summary.counters.flips_in_step,
             "positional_in_step": dyn_summary.counters.positional_in_step,
+            "positional_transits": dyn_summary.counters.positional_transits,
             "extrapolated_evaluations": dyn_summary.counters.extrapolated_evaluations,
             "inlet_hold_load": scene.inlet_hold_load,
             "held_force_share": dyn_summary.counters.held_force_share,
