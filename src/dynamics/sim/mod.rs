@@ -89,6 +89,10 @@ pub struct Counters {
     /// ending it (`EventSteps::InStep`: the particle carries no force across
     /// the event; included in the entries and exits).
     pub positional_in_step: u64,
+    /// Of those, the entries and exits of particles the gap may reach, which
+    /// are evaluated across the event (no force at the event point: h*(0)
+    /// below every z2 of the step plus the chamfer rise there).
+    pub positional_transits: u64,
     /// Trial steps dropped because the gap of the step could reach a
     /// particle whose entry or exit was taken inside it (the step is retaken
     /// ending at that event).
@@ -493,6 +497,7 @@ pub fn simulate_mixture(
             && reentries_far_from_footprint(&tri_check, &sector, h_max),
         free_positional: cfg.event_steps == EventSteps::InStep,
         in_step_positional: std::collections::VecDeque::new(),
+        transit_in: Vec::new(),
         in_step_block_t_s: f64::INFINITY,
         last_z_low_m: f64::NEG_INFINITY,
         pending: Vec::with_capacity(n),
@@ -559,6 +564,7 @@ pub fn simulate_mixture(
             asleep: false,
             members: Vec::new(),
             pending: None,
+            transit: None,
         });
         model.set_motion(k, Motion::Carried);
         model.locate(k, 0.0);
@@ -623,7 +629,7 @@ pub fn simulate_mixture(
             // of the sleep pass for the lowest z2 of the step).
             let tau_g = tau.min(h_max);
             let margin = 2.0 * y[1].abs() * tau_g + f0[1].abs() * tau_g * tau_g + 1e-9 * y[0].abs();
-            model.gather_in_step_positional(y[0] - margin, t + tau_g);
+            model.gather_in_step_positional(y[0] - margin, t + tau_g, &y, &mut f0, &mut lin0);
         }
         // Next scheduled positional event that ends a step.
         let t_pos = model.next_positional_t();
@@ -740,13 +746,10 @@ pub fn simulate_mixture(
                 model.in_step_block_t_s = f64::INFINITY;
                 model.rhs(te, &y1, &mut f1, Some(&mut lin1));
                 model.c.steps_to_events += 1;
-                sample_step(&mut out, &mut model, t, &mut y, &y1, &f0, &f1, s2, te);
-                accept(&mut model, s2);
-                t = te;
-                copy_listed(&model.state_idx, &y1, &mut y);
-                check_above_disc(t, &y, config)?;
-                std::mem::swap(&mut f0, &mut f1);
-                std::mem::swap(&mut lin0, &mut lin1);
+                let (f, lin) = (&mut [&mut f0, &mut f1], &mut [&mut lin0, &mut lin1]);
+                advance(
+                    &mut out, &mut model, config, &mut t, &mut y, &y1, f, lin, s2, te,
+                )?;
                 model.event_and_update(k, t, &mut y, &mut f0, &mut lin0);
                 tau = tau_prop.max(s2);
                 continue;
@@ -760,13 +763,10 @@ pub fn simulate_mixture(
         }
         model.in_step_block_t_s = f64::INFINITY;
         // Accept the full step.
-        sample_step(&mut out, &mut model, t, &mut y, &y1, &f0, &f1, step, t1);
-        accept(&mut model, step);
-        t = t1;
-        copy_listed(&model.state_idx, &y1, &mut y);
-        check_above_disc(t, &y, config)?;
-        std::mem::swap(&mut f0, &mut f1);
-        std::mem::swap(&mut lin0, &mut lin1);
+        let (f, lin) = (&mut [&mut f0, &mut f1], &mut [&mut lin0, &mut lin1]);
+        advance(
+            &mut out, &mut model, config, &mut t, &mut y, &y1, f, lin, step, t1,
+        )?;
         if !model.pending.is_empty() {
             model.apply_pending(t, &mut y, &mut f0, &mut lin0);
         }
@@ -895,6 +895,20 @@ struct StepBuffers<'b> {
     lin1: &'b mut Linearisation,
 }
 
+impl StepBuffers<'_> {
+    /// The ends of the trial step from (t0, y0) of size `tau_s` in the buffers.
+    fn ends<'s>(&'s self, t0_s: f64, tau_s: f64, y0: &'s [f64]) -> StepEnds<'s> {
+        StepEnds {
+            t0_s,
+            tau_s,
+            y0,
+            y1: self.y1,
+            f0: self.f0,
+            f1: self.f1,
+        }
+    }
+}
+
 /// Outcome of [`retake_in_step`].
 enum Retake {
     /// The step with the flips inside it passed (error norm); the flips
@@ -933,14 +947,7 @@ fn retake_in_step(
             return Retake::EndsAtEvent;
         }
         {
-            let ends = StepEnds {
-                t0_s: t,
-                tau_s: step,
-                y0: y,
-                y1: b.y1,
-                f0: b.f0,
-                f1: b.f1,
-            };
+            let ends = b.ends(t, step, y);
             for &(te, k) in events.iter() {
                 if !model.set_pending(k, te.min(t1), &ends, t1) {
                     model.clear_pending();
@@ -958,20 +965,7 @@ fn retake_in_step(
             model.clear_pending();
             return Retake::EndsAtEvent;
         }
-        collect_events(
-            model,
-            &StepEnds {
-                t0_s: t,
-                tau_s: step,
-                y0: y,
-                y1: b.y1,
-                f0: b.f0,
-                f1: b.f1,
-            },
-            b.lin0,
-            b.lin1,
-            events,
-        );
+        collect_events(model, &b.ends(t, step, y), b.lin0, b.lin1, events);
         if events.is_empty() {
             return Retake::Accepted(e2);
         }
@@ -1001,10 +995,13 @@ fn sample_step(
     while let Some((tr, k, footprint)) = model.pop_free_due(t1) {
         out.sample(model, t0, y, y1, f0, f1, step, tr);
         let enters = model.slots[k].next_kind == PosEvent::Enter;
+        let transit = model.end_transit(k);
         model.positional_event(k, tr, y);
         if footprint {
             model.c.positional_in_step += 1;
-            if enters {
+            if transit {
+                model.c.positional_transits += 1;
+            } else if enters {
                 model.enter_asleep(k);
             }
         }
@@ -1086,11 +1083,36 @@ fn segment_rectangle_distance_m(a: [f64; 2], b: [f64; 2], hx: f64, hy: f64) -> f
         .fold(f64::INFINITY, f64::min)
 }
 
-fn accept(model: &mut Model, step: f64) {
+/// Accepts the trial step from (t, y) of size `step` ending at t1 with the
+/// state `y1` (`f[1]`, `lin[1]` evaluated there): samples it (processing
+/// the events inside it), counts it and moves t, y, `f[0]`, `lin[0]` to
+/// its end.
+#[allow(clippy::too_many_arguments)]
+fn advance(
+    out: &mut Outputs,
+    model: &mut Model,
+    config: &SimConfig,
+    t: &mut f64,
+    y: &mut [f64],
+    y1: &[f64],
+    f: &mut [&mut Vec<f64>; 2],
+    lin: &mut [&mut Linearisation; 2],
+    step: f64,
+    t1: f64,
+) -> Result<(), DynamicsError> {
+    sample_step(out, model, *t, y, y1, f[0], f[1], step, t1);
     model.c.steps_accepted += 1;
     model.c.footprint_particle_steps += (model.active.len() + model.held.len()) as u64;
     model.c.min_step_s = model.c.min_step_s.min(step);
     model.c.max_step_s = model.c.max_step_s.max(step);
+    *t = t1;
+    copy_listed(&model.state_idx, y1, y);
+    check_above_disc(*t, y, config)?;
+    let [f0, f1] = f;
+    std::mem::swap(*f0, *f1);
+    let [lin0, lin1] = lin;
+    std::mem::swap(*lin0, *lin1);
+    Ok(())
 }
 
 /// `dst[i] = src[i]` for the state components a step works on.
@@ -1124,7 +1146,9 @@ fn error_norm(model: &Model, y0: &[f64], y1: &[f64], err: &[f64], rtol: f64) -> 
     let sc_v = rtol * SCALE_V_M_PER_S;
     e = e.max(err[0].abs() / sc_z).max(err[1].abs() / sc_v);
     let sc_p = rtol * SCALE_PHI_RAD;
-    for &k in &model.active {
+    // Only an awake particle can roll (an asleep one is carried), so the
+    // awake list holds every rolling angle the step integrates.
+    for &k in &model.awake {
         if model.slots[k].st.motion == Motion::Rolling && model.slots[k].pending.is_none() {
             let s = sc_p * (1.0 + y0[3 + k].abs().max(y1[3 + k].abs()));
             e = e.max(err[3 + k].abs() / s);
