@@ -2,7 +2,9 @@
 //! groups the particles into ⌈n_p/k⌉ bodies. Bookkeeping (every particle
 //! is one member of one body, the last body takes the remainder, the body
 //! force is the sum of its members', every member is reported and stamped),
-//! the mean-force balance at k > 1, and the errors of a bad k. That k = 1
+//! the mean-force balance at k > 1, a body's contact flips inside the step
+//! (`event_steps = "in_step"`) against the exact event scheme, and the
+//! errors of a bad k. That k = 1
 //! is the exact run bit for bit is checked in the library
 //! (`dynamics::sim::sample`), where the grouped code path can be forced at
 //! k = 1.
@@ -11,7 +13,7 @@ use nalgebra::Point3;
 use std::collections::{BTreeMap, BTreeSet};
 use tribo::curves::{analytic, eval::CurveTable, CurveLibrary};
 use tribo::dynamics::sim::ParticleSample;
-use tribo::dynamics::{output::tracks, simulate, SimConfig};
+use tribo::dynamics::{output::tracks, simulate, EventSteps, SimConfig, SimResult};
 use tribo::scene::Scene;
 use tribo::topography::{stamp_tracks, TopographyConfig};
 
@@ -159,7 +161,85 @@ fn mean_normal_force_equals_the_dead_weight_with_sample_particles() {
             r.momentum
         );
         assert!(r.counters.contact_onsets > 20, "k = {k}: {:?}", r.counters);
+        // The default event mode keeps a body's flips inside the step.
+        let c = &r.counters;
+        assert_eq!(c.body_flips_in_step, c.flips_in_step);
+        assert!(
+            c.body_flips_in_step > (c.contact_onsets + c.contact_releases) / 2,
+            "k = {k}: {c:?}"
+        );
     }
+}
+
+/// Ten bodies of three (k = 3) on test 1's tribometer with f_g = 100 N,
+/// 12 mm of travel from a gap the bodies reach at once: the specimen
+/// falls on them, they roll, lift it and release.
+fn bodies(t: &CurveTable, rtol: f64, event_steps: EventSteps) -> SimResult {
+    let mut cfg = SimConfig {
+        n_particles: 30,
+        sample_size: 3,
+        f_g_n: 100.0,
+        rtol,
+        travel_m: 0.012,
+        settle_travel_m: 0.0,
+        output_dt_s: 1e-4,
+        event_steps,
+        ..Default::default()
+    };
+    cfg.effects.particle_histories = false;
+    simulate(&cfg, t).unwrap()
+}
+
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn body_flips_inside_the_step_converge_to_the_exact_scheme_as_rtol_tightens() {
+    let lib = ellipsoid();
+    let t = CurveTable::new(&lib, "analytic").unwrap();
+    let reference = bodies(&t, 1e-9, EventSteps::Exact);
+    let c = &reference.counters;
+    assert!(
+        c.contact_onsets >= 5 && c.contact_releases >= 1,
+        "the horizon has flips: {c:?}"
+    );
+    assert_eq!(c.flips_in_step, 0, "exact mode ends a step at every flip");
+    let mut errs = Vec::new();
+    for rtol in [1e-4, 1e-5, 1e-6, 1e-7] {
+        let r = bodies(&t, rtol, EventSteps::InStep);
+        let x = bodies(&t, rtol, EventSteps::Exact);
+        let (ts, tr) = (&r.timeseries, &reference.timeseries);
+        let e_h = max_abs_diff(&ts.h0_m, &tr.h0_m);
+        let e_f = max_abs_diff(&ts.fn_n, &tr.fn_n);
+        let rc = &r.counters;
+        let flips = rc.contact_onsets + rc.contact_releases;
+        println!(
+            "rtol {rtol:e}: in_step vs reference max |Δh0| {e_h:.3e} m, max |ΔF_N| {e_f:.3e} N; \
+             body flips in step {} of {flips}, steps to events {}, steps {} (exact mode {})",
+            rc.body_flips_in_step, rc.steps_to_events, rc.steps_accepted, x.counters.steps_accepted,
+        );
+        // Every slot is a body: every in-step flip is a body's, and most
+        // flips stay inside the step.
+        assert_eq!(rc.body_flips_in_step, rc.flips_in_step);
+        assert!(
+            2 * rc.body_flips_in_step > flips,
+            "rtol {rtol:e}: {} of {flips} flips in a step",
+            rc.body_flips_in_step
+        );
+        assert!(rc.steps_accepted < x.counters.steps_accepted);
+        errs.push(e_h);
+    }
+    // Pointwise convergence of h0(t) to the tight reference, by at least a
+    // factor 2 per decade of rtol, down to 10 nm at rtol 1e-7.
+    for w in errs.windows(2) {
+        assert!(w[1] < 0.5 * w[0], "{errs:?}");
+    }
+    assert!(errs[3] < 1e-8, "{errs:?}");
 }
 
 #[test]

@@ -453,7 +453,7 @@ pub fn run(args: AccuracyArgs) -> anyhow::Result<()> {
         for &k in &sample_sizes {
             let st = run_sample_size(&cfg, k, &table_s, topo)?;
             println!(
-                "sample size {k} ({} bodies): mean h0 {:.5} mm, std h0 {:.3} µm, mean F_N/F_g {:.4}, std F_N/F_g {:.4}, processed {}, max depth {}, Sa {}, {:.2} s CPU + {:.2} s topography, {} steps, {} flips",
+                "sample size {k} ({} bodies): mean h0 {:.5} mm, std h0 {:.3} µm, mean F_N/F_g {:.4}, std F_N/F_g {:.4}, processed {}, max depth {}, Sa {}, {:.2} s CPU + {:.2} s topography, {} steps ({} rejected, {} ended at an event), {} flips ({} inside a step), {} body force evaluations ({} grains looked into)",
                 st.bodies,
                 st.h0_mean_m * 1e3,
                 st.h0_std_m * 1e6,
@@ -465,7 +465,12 @@ pub fn run(args: AccuracyArgs) -> anyhow::Result<()> {
                 st.cpu_time_s,
                 st.topography_time_s,
                 st.steps,
-                st.flips
+                st.steps_rejected,
+                st.steps_to_events,
+                st.flips,
+                st.flips_in_step,
+                st.force_evaluations,
+                st.grain_force_evaluations
             );
             runs.push(st);
         }

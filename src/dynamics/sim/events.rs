@@ -299,19 +299,16 @@ impl Model<'_> {
         }
     }
 
-    /// Makes particle k's contact flip at `t_e`, located on the step `ends`
-    /// (ending at `t1`), pending in that step ([`PendingFlip`]). The state
-    /// after the flip is the one [`Self::flip_contact`] would give at `t_e`
-    /// (anchored there, with the same wrong-side hysteresis). Returns false,
-    /// with nothing pending, when the flip must end the step instead: a
-    /// held particle, a statistical sample particle (docs/model.md §5.5:
-    /// its members' post-flip states are not kept pending), or a particle
-    /// whose next positional event under the new motion falls inside the
-    /// step (a release speeds it up).
+    /// Makes slot k's contact flip at `t_e`, located on the step `ends`
+    /// (ending at `t1`), pending in that step ([`PendingFlip`]): a single
+    /// particle's and a statistical sample particle's alike (docs/model.md
+    /// §5.5: every member turns with its body). The state after the flip is
+    /// the one [`Self::flip_contact`] would give at `t_e` (anchored there,
+    /// with the same wrong-side hysteresis). Returns false, with nothing
+    /// pending, when the flip must end the step instead: a held slot, or
+    /// one whose next positional event under the new motion falls inside
+    /// the step (a release speeds it up).
     pub(super) fn set_pending(&mut self, k: usize, t_e: f64, ends: &StepEnds, t1: f64) -> bool {
-        if !self.slots[k].members.is_empty() {
-            return false;
-        }
         let pre = &self.slots[k].st;
         let to = match pre.motion {
             Motion::Carried => Motion::Rolling,
@@ -346,33 +343,43 @@ impl Model<'_> {
         if t_pos <= t1 + 1e-13 * (1.0 + t1) {
             return false;
         }
-        let table = self.table_of(k);
-        let (post_ip, post_h0_m, phi) = if to == Motion::Rolling {
-            let rate = self.omega_l * post.rho_m / local_gap_m(&self.tri, &post, t_e, z_e);
-            (
-                slot.ip,
-                slot.h0_m,
-                PendingPhi::RollingAfter {
-                    rate_te_per_s: rate,
-                },
-            )
+        // Every grain anchored at t_e; carried after the flip, with the
+        // interpolant of its orientation there (as `set_motion` gives).
+        let kinds = self.kinds;
+        let mut post_grains = Vec::with_capacity(slot.n_grains());
+        let mut post_h0_m = if to == Motion::Rolling {
+            slot.h0_m
         } else {
-            let ip = table.interpolant(&post.r_body(0.0), &mut post.facet_hint);
+            f64::NEG_INFINITY
+        };
+        for i in 0..slot.n_grains() {
+            let mut g = slot.grain(i);
+            g.rot_anchor = slot.st.rotation_of(&g.rot_anchor, t_e, phi_e);
+            if to == Motion::Carried {
+                let table = kinds[g.kind].table.scaled(g.scale);
+                g.ip = table.interpolant(&post.r_body_of(&g.rot_anchor, 0.0), &mut g.facet_hint);
+                g.h0_m = table.table().curve(g.ip).h0_m();
+                post_h0_m = post_h0_m.max(g.h0_m);
+            }
+            post_grains.push(g);
+        }
+        let phi = if to == Motion::Rolling {
+            let rate = self.omega_l * post.rho_m / local_gap_m(&self.tri, &post, t_e, z_e);
+            PendingPhi::RollingAfter {
+                rate_te_per_s: rate,
+            }
+        } else {
             let i = 3 + k;
-            (
-                ip,
-                table.table().curve(ip).h0_m(),
-                PendingPhi::RollingBefore {
-                    t0_s: ends.t0_s,
-                    tau_s: ends.tau_s,
-                    ends: [ends.y0[i], ends.f0[i], ends.y1[i], ends.f1[i]],
-                },
-            )
+            PendingPhi::RollingBefore {
+                t0_s: ends.t0_s,
+                tau_s: ends.tau_s,
+                ends: [ends.y0[i], ends.f0[i], ends.y1[i], ends.f1[i]],
+            }
         };
         self.slots[k].pending = Some(Box::new(PendingFlip {
             t_e,
             post,
-            post_ip,
+            post_grains,
             post_h0_m,
             phi,
         }));
@@ -433,15 +440,20 @@ impl Model<'_> {
             };
             let slot = &mut self.slots[k];
             slot.st = p.post;
+            for (i, g) in p.post_grains.iter().enumerate() {
+                slot.set_grain(i, g);
+            }
+            slot.h0_m = p.post_h0_m;
             if slot.st.motion == Motion::Rolling {
                 self.c.contact_onsets += 1;
                 self.c.first_contact_t_s.get_or_insert(p.t_e);
             } else {
-                slot.ip = p.post_ip;
-                slot.h0_m = p.post_h0_m;
                 self.c.contact_releases += 1;
             }
             self.c.flips_in_step += 1;
+            if !slot.members.is_empty() {
+                self.c.body_flips_in_step += 1;
+            }
             y[3 + k] = phi1;
             self.schedule(k, t1);
             let pf = self.particle_force(k, t1, y[0], y[1], phi1);

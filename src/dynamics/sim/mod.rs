@@ -65,6 +65,11 @@ pub struct Counters {
     /// the footprint, per rhs evaluation; carried particles far below the
     /// gap are not evaluated).
     pub particle_force_evaluations: u64,
+    /// Grain force evaluations: of the particles (bodies) evaluated, the
+    /// grains looked into (a particle, or a member of a statistical sample
+    /// particle, docs/model.md §5.5, that rolls or lies under the gap; a
+    /// carried grain clear of the gap is not).
+    pub grain_force_evaluations: u64,
     /// Σ over accepted steps of the number of particles under or held at
     /// the footprint (divided by `steps_accepted`: their mean number).
     pub footprint_particle_steps: u64,
@@ -75,6 +80,9 @@ pub struct Counters {
     /// Contact flips applied inside a step instead of ending it
     /// (`EventSteps::InStep`; included in the onsets and releases).
     pub flips_in_step: u64,
+    /// Of `flips_in_step`, those of statistical sample particles (bodies of
+    /// members, docs/model.md §5.5).
+    pub body_flips_in_step: u64,
     /// Entries into the footprint.
     pub footprint_entries: u64,
     /// Entries through a side edge with interference (force jumps on).

@@ -3,7 +3,7 @@
 
 use super::ParticleKind;
 use super::{equation_of_motion_eq3, load_weight_eq2, switch_threshold_m, Counters};
-use crate::curves::eval::{Interpolant, ScaledTable};
+use crate::curves::eval::Interpolant;
 use crate::dynamics::config::{InletHoldLoad, SimConfig};
 use crate::dynamics::integrator::{hermite, StructuredJacobian};
 use crate::dynamics::particles::{draw_rotation, sample_radius_eq4, Motion, ParticleState, Sector};
@@ -50,22 +50,123 @@ pub(super) struct Slot {
     pub(super) pending: Option<Box<PendingFlip>>,
 }
 
-/// A contact flip of one particle at time `t_e` inside the step being
-/// taken (`EventSteps::InStep`): the particle's kinematics are those of
-/// the slot before `t_e` and those of `post` (anchored at `t_e`) after it,
-/// so its force, continuous at the flip, has the kink of the flip inside
-/// the step where the error estimate sees it. The particle's rolling angle
-/// is not integrated by the step but taken from `phi` (below), and the flip
-/// is applied to the slot once the step is accepted.
+/// A contact flip of one slot (a particle or a sample particle) at time
+/// `t_e` inside the step being taken (`EventSteps::InStep`): the slot's
+/// kinematics are those of the slot before `t_e` and those of `post`
+/// (anchored at `t_e`) after it, so its force, continuous at the flip, has
+/// the kink of the flip inside the step where the error estimate sees it.
+/// The slot's rolling angle is not integrated by the step but taken from
+/// `phi` (below), and the flip is applied to the slot once the step is
+/// accepted.
 pub(super) struct PendingFlip {
     /// Flip time, s.
     pub(super) t_e: f64,
     /// The state after the flip (motion, anchor at `t_e`, hysteresis).
     pub(super) post: ParticleState,
-    /// Interpolant and h*(0) after the flip when it is not rolling.
-    pub(super) post_ip: Interpolant,
+    /// Every grain after the flip (see [`Slot::grain`]): anchored at `t_e`,
+    /// with the interpolant and h*(0) of its orientation there when the
+    /// slot is carried after the flip (unchanged when it rolls after it).
+    pub(super) post_grains: Vec<Grain>,
+    /// The slot's h*(0) after the flip (the tallest grain's when carried), m.
     pub(super) post_h0_m: f64,
     pub(super) phi: PendingPhi,
+}
+
+/// One grain of a slot as the force law reads it: a single particle's own
+/// data (its slot's kind, scale, interpolant and h*(0), its state's anchor
+/// rotation and search hints) or one member's of a sample particle.
+#[derive(Clone, Copy)]
+pub(super) struct Grain {
+    pub(super) kind: usize,
+    /// Grain length scale s.
+    pub(super) scale: f64,
+    /// Rotation body → world at the slot's anchor time.
+    pub(super) rot_anchor: Matrix3<f64>,
+    /// Interpolant while the slot does not roll.
+    pub(super) ip: Interpolant,
+    /// h*(0) while the slot does not roll, m.
+    pub(super) h0_m: f64,
+    pub(super) facet_hint: usize,
+    pub(super) segment_hint: usize,
+}
+
+impl Slot {
+    /// The number of grains: the members of a sample particle, else 1.
+    pub(super) fn n_grains(&self) -> usize {
+        self.members.len().max(1)
+    }
+
+    /// Grain i as the slot holds it (before a pending flip).
+    pub(super) fn grain(&self, i: usize) -> Grain {
+        match self.members.get(i) {
+            Some(m) => Grain {
+                kind: m.kind,
+                scale: m.scale,
+                rot_anchor: m.rot_anchor,
+                ip: m.ip,
+                h0_m: m.h0_m,
+                facet_hint: m.facet_hint,
+                segment_hint: m.segment_hint,
+            },
+            None => Grain {
+                kind: self.kind,
+                scale: self.scale,
+                rot_anchor: self.st.rot_anchor,
+                ip: self.ip,
+                h0_m: self.h0_m,
+                facet_hint: self.st.facet_hint,
+                segment_hint: self.st.segment_hint,
+            },
+        }
+    }
+
+    /// Stores grain i's anchor, interpolant, h*(0) and hints in the slot.
+    pub(super) fn set_grain(&mut self, i: usize, g: &Grain) {
+        match self.members.get_mut(i) {
+            Some(m) => {
+                m.rot_anchor = g.rot_anchor;
+                m.ip = g.ip;
+                m.h0_m = g.h0_m;
+                m.facet_hint = g.facet_hint;
+                m.segment_hint = g.segment_hint;
+            }
+            None => {
+                self.st.rot_anchor = g.rot_anchor;
+                self.ip = g.ip;
+                self.h0_m = g.h0_m;
+                self.st.facet_hint = g.facet_hint;
+                self.st.segment_hint = g.segment_hint;
+            }
+        }
+    }
+
+    /// Stores grain i's search hints: in the pending flip's grain after the
+    /// flip (`after`), else in the slot.
+    fn set_hints(&mut self, i: usize, after: bool, facet_hint: usize, segment_hint: usize) {
+        if after {
+            if let Some(p) = self.pending.as_deref_mut() {
+                let g = &mut p.post_grains[i];
+                g.facet_hint = facet_hint;
+                g.segment_hint = segment_hint;
+                return;
+            }
+        }
+        if let Some(m) = self.members.get_mut(i) {
+            m.facet_hint = facet_hint;
+            m.segment_hint = segment_hint;
+        } else {
+            self.st.facet_hint = facet_hint;
+            self.st.segment_hint = segment_hint;
+        }
+    }
+
+    /// The particle index and radius about the disc axis of grain i (slot `k`), m.
+    pub(super) fn grain_particle(&self, k: usize, i: usize) -> (usize, f64) {
+        match self.members.get(i) {
+            Some(m) => (m.particle, m.rho_m),
+            None => (k, self.st.rho_m),
+        }
+    }
 }
 
 /// The rolling angle of a particle with a pending flip.
@@ -148,7 +249,7 @@ pub(super) struct Member {
     pub(super) rng: ChaCha8Rng,
 }
 
-/// One member's share of its body's force at one instant.
+/// One grain's share of its slot's force at one instant (see [`Grain`]).
 #[derive(Clone, Copy, Default)]
 pub(super) struct MemberForce {
     pub(super) f_n: f64,
@@ -169,6 +270,8 @@ pub(super) struct PForce {
     pub(super) extrapolated: bool,
     /// h_local − h*(0), m.
     pub(super) clearance_m: f64,
+    /// Grains looked into (their curve taken: rolling, or under the gap).
+    pub(super) grains_evaluated: u32,
 }
 
 /// What an end-of-step evaluation records besides f: the Jacobian of the
@@ -248,13 +351,6 @@ pub(super) struct Model<'a> {
 impl<'a> Model<'a> {
     pub(super) fn n(&self) -> usize {
         self.slots.len()
-    }
-
-    /// Particle k's table at its grain scale.
-    #[inline]
-    pub(super) fn table_of(&self, k: usize) -> ScaledTable<'a> {
-        let s = &self.slots[k];
-        self.kinds[s.kind].table.scaled(s.scale)
     }
 
     /// Builds the particle lists from every slot (at the start).
@@ -425,19 +521,20 @@ impl<'a> Model<'a> {
         due.dedup();
     }
 
-    /// Particle k's state, rolling angle and (not rolling) interpolant at
-    /// time t inside the current step, given its Φ component `phi` and z2
-    /// (a pending flip chooses them by time, see [`PendingFlip`]).
-    pub(super) fn view(
+    /// Slot k's state, rolling angle and grain i at time t inside the
+    /// current step, given its Φ component `phi` and z2 (a pending flip
+    /// chooses them by time, see [`PendingFlip`]).
+    pub(super) fn grain_at(
         &self,
         k: usize,
+        i: usize,
         t: f64,
         z2: f64,
         phi: f64,
-    ) -> (&ParticleState, f64, Interpolant) {
+    ) -> (&ParticleState, f64, Grain) {
         let slot = &self.slots[k];
         match slot.pending.as_deref() {
-            None => (&slot.st, phi, slot.ip),
+            None => (&slot.st, phi, slot.grain(i)),
             Some(p) if t >= p.t_e => {
                 let phi = match p.rate_after() {
                     Some(rate) => {
@@ -446,9 +543,9 @@ impl<'a> Model<'a> {
                     }
                     None => 0.0,
                 };
-                (&p.post, phi, p.post_ip)
+                (&p.post, phi, p.post_grains[i])
             }
-            Some(p) => (&slot.st, p.phi_before(t), slot.ip),
+            Some(p) => (&slot.st, p.phi_before(t), slot.grain(i)),
         }
     }
 
@@ -568,84 +665,28 @@ impl<'a> Model<'a> {
         }
     }
 
-    /// Force of active or held particle k at time t (Eq. 2 weighting, §1.4
-    /// inversion). A held particle sits at the inlet edge: its gap is
-    /// `h_edge = z2 + full chamfer rise` (the same number as its release
-    /// test in [`Self::event_state`]), so its force is continuous at release;
-    /// it carries that force only under [`InletHoldLoad::EdgeGap`].
-    /// With a pending flip the state is chosen by t and Φ is the pending
-    /// one (`phi` is ignored, the rolling rate entries are 0: the step does
-    /// not integrate that particle's Φ).
+    /// Force of active or held slot k at time t (Eq. 2 weighting, §1.4
+    /// inversion): the sum over its grains (one for a particle, the members
+    /// of a sample particle, docs/model.md §5.5) of `q·F_load` at the slot's
+    /// local gap, one weight q (one position and velocity), the clearance
+    /// that of the tallest grain. A held slot sits at the inlet edge: its
+    /// gap is `h_edge = z2 + full chamfer rise` (the same number as its
+    /// release test in [`Self::event_state`]), so its force is continuous
+    /// at release; it carries that force only under
+    /// [`InletHoldLoad::EdgeGap`]. With a pending flip the state is chosen
+    /// by t and Φ is the pending one (`phi` is ignored, the rolling rate
+    /// entries are 0: the step does not integrate that slot's Φ).
     #[inline]
     pub(super) fn particle_force(&mut self, k: usize, t: f64, z2: f64, v: f64, phi: f64) -> PForce {
-        if !self.slots[k].members.is_empty() {
-            return self.sample_force(k, t, z2, v, phi, None);
-        }
-        let table = self.table_of(k);
-        let tri = &self.tri;
-        let slot = &mut self.slots[k];
-        let speed1 = self.omega_l * slot.st.rho_m;
-        let pending = slot.pending.is_some();
-        // A pending flip selects the state by time and supplies Φ.
-        let (st, ip, phi_before, after) = match slot.pending.as_deref_mut() {
-            None => (&mut slot.st, slot.ip, Some(phi), None),
-            Some(p) if t >= p.t_e => {
-                let after = (p.t_e, p.rate_after());
-                (&mut p.post, p.post_ip, None, Some(after))
-            }
-            Some(p) => {
-                let phi = p.phi_before(t);
-                (&mut slot.st, slot.ip, Some(phi), None)
-            }
-        };
-        let h = local_gap_m(tri, st, t, z2);
-        let phi = match (phi_before, after) {
-            (Some(phi), _) => phi,
-            (None, Some((t_e, Some(rate)))) => 0.5 * (t - t_e) * (rate + speed1 / h),
-            (None, _) => 0.0,
-        };
-        let rolling = st.motion == Motion::Rolling;
-        let curve = if rolling {
-            let r = st.r_body(phi);
-            table.curve_at(&r, &mut st.facet_hint)
-        } else {
-            table.table().curve(ip)
-        };
-        let h0 = curve.h0_m();
-        let mut out = PForce {
-            clearance_m: h - h0,
-            ..Default::default()
-        };
-        if rolling && !pending {
-            out.phi_dot = speed1 / h;
-            out.dphi_dz = -speed1 / (h * h);
-        }
-        let carries =
-            st.motion != Motion::Held || self.cfg.effects.inlet_hold_load == InletHoldLoad::EdgeGap;
-        if carries && h < h0 {
-            let fl = curve.force_load_n(h, &mut st.segment_hint);
-            let (q, dq) = if self.cfg.effects.load_unload_weighting {
-                load_weight_eq2(v, speed1)
-            } else {
-                (1.0, 0.0)
-            };
-            out.f_load_n = fl.force_n;
-            out.f_n = q * fl.force_n;
-            out.df_dz = q * fl.dforce_dgap_n_per_m;
-            out.df_dv = fl.force_n * dq;
-            out.extrapolated = fl.extrapolated;
-        }
-        out
+        self.grain_forces(k, t, z2, v, phi, None)
     }
 
-    /// Force of sample particle k (docs/model.md §5.5): the sum of its
-    /// members' `q·F_load` at the body's local gap, one Eq. 2 weight q (one
-    /// position and velocity), the clearance that of the tallest member.
-    /// A carried body whose tallest member clears the gap is not looked
-    /// into, nor is a member that does not roll and clears the gap (its
-    /// h*(0) is kept). `each` receives every member's force and
-    /// Δz2*(F_load) (outputs).
-    pub(super) fn sample_force(
+    /// [`Self::particle_force`]; `each` (outputs) receives every grain's
+    /// force and Δz2*(F_load). A slot that does not roll and whose tallest
+    /// grain clears the gap is not looked into (without `each`), nor is a
+    /// grain that does not roll and clears the gap (its h*(0) is kept from
+    /// the last motion change).
+    pub(super) fn grain_forces(
         &mut self,
         k: usize,
         t: f64,
@@ -654,15 +695,33 @@ impl<'a> Model<'a> {
         phi: f64,
         mut each: Option<&mut Vec<MemberForce>>,
     ) -> PForce {
-        let h = local_gap_m(&self.tri, &self.slots[k].st, t, z2);
         let kinds = self.kinds;
         let (omega_l, cfg) = (self.omega_l, self.cfg);
+        let tri = &self.tri;
         let slot = &mut self.slots[k];
-        let st = &slot.st;
-        let rolling = st.motion == Motion::Rolling;
-        let speed1 = omega_l * st.rho_m;
+        let pending = slot.pending.is_some();
+        // A pending flip selects the state by time and supplies Φ.
+        let after = slot.pending.as_deref().is_some_and(|p| t >= p.t_e);
+        let (h, phi, motion, speed1, h0_slot) = {
+            let (st, h0_slot) = match slot.pending.as_deref() {
+                Some(p) if after => (&p.post, p.post_h0_m),
+                _ => (&slot.st, slot.h0_m),
+            };
+            let h = local_gap_m(tri, st, t, z2);
+            let speed1 = omega_l * st.rho_m;
+            let phi = match slot.pending.as_deref() {
+                None => phi,
+                Some(p) if after => match p.rate_after() {
+                    Some(rate) => 0.5 * (t - p.t_e) * (rate + speed1 / h),
+                    None => 0.0,
+                },
+                Some(p) => p.phi_before(t),
+            };
+            (h, phi, st.motion, speed1, h0_slot)
+        };
+        let rolling = motion == Motion::Rolling;
         let mut out = PForce::default();
-        if rolling {
+        if rolling && !pending {
             out.phi_dot = speed1 / h;
             out.dphi_dz = -speed1 / (h * h);
         }
@@ -670,9 +729,9 @@ impl<'a> Model<'a> {
             e.clear();
         }
         let carries =
-            st.motion != Motion::Held || cfg.effects.inlet_hold_load == InletHoldLoad::EdgeGap;
-        if !rolling && (h >= slot.h0_m || !carries) && each.is_none() {
-            out.clearance_m = h - slot.h0_m;
+            motion != Motion::Held || cfg.effects.inlet_hold_load == InletHoldLoad::EdgeGap;
+        if !rolling && (h >= h0_slot || !carries) && each.is_none() {
+            out.clearance_m = h - h0_slot;
             return out;
         }
         let (q, dq) = if cfg.effects.load_unload_weighting {
@@ -681,28 +740,36 @@ impl<'a> Model<'a> {
             (1.0, 0.0)
         };
         let mut h0_max = f64::NEG_INFINITY;
-        for m in slot.members.iter_mut() {
-            if !rolling && (h >= m.h0_m || !carries) {
-                // A member that is not rolling and clears the gap: no force
-                // (its h*(0) is kept from the last motion change).
-                h0_max = h0_max.max(m.h0_m);
+        for i in 0..slot.n_grains() {
+            let g = match slot.pending.as_deref() {
+                Some(p) if after => p.post_grains[i],
+                _ => slot.grain(i),
+            };
+            if !rolling && (h >= g.h0_m || !carries) {
+                // Not rolling and clear of the gap: no force.
+                h0_max = h0_max.max(g.h0_m);
                 if let Some(e) = each.as_deref_mut() {
                     e.push(MemberForce::default());
                 }
                 continue;
             }
-            let table = kinds[m.kind].table.scaled(m.scale);
+            out.grains_evaluated += 1;
+            let table = kinds[g.kind].table.scaled(g.scale);
+            let (mut facet_hint, mut segment_hint) = (g.facet_hint, g.segment_hint);
             let curve = if rolling {
-                let r = st.r_body_of(&m.rot_anchor, phi);
-                table.curve_at(&r, &mut m.facet_hint)
+                let st = match slot.pending.as_deref() {
+                    Some(p) if after => &p.post,
+                    _ => &slot.st,
+                };
+                table.curve_at(&st.r_body_of(&g.rot_anchor, phi), &mut facet_hint)
             } else {
-                table.table().curve(m.ip)
+                table.table().curve(g.ip)
             };
             let h0 = curve.h0_m();
             h0_max = h0_max.max(h0);
             let mut mf = MemberForce::default();
             if carries && h < h0 {
-                let fl = curve.force_load_n(h, &mut m.segment_hint);
+                let fl = curve.force_load_n(h, &mut segment_hint);
                 out.f_load_n += fl.force_n;
                 out.f_n += q * fl.force_n;
                 out.df_dz += q * fl.dforce_dgap_n_per_m;
@@ -720,6 +787,7 @@ impl<'a> Model<'a> {
                     mf.extrapolated = fl.extrapolated;
                 }
             }
+            slot.set_hints(i, after, facet_hint, segment_hint);
             if let Some(e) = each.as_deref_mut() {
                 e.push(mf);
             }
@@ -753,6 +821,7 @@ impl<'a> Model<'a> {
             };
             let p = self.particle_force(k, t, z2, v, y[3 + k]);
             self.c.particle_force_evaluations += 1;
+            self.c.grain_force_evaluations += u64::from(p.grains_evaluated);
             if p.f_load_n > 0.0 {
                 self.c.loaded_force_evaluations += 1;
             }
@@ -842,30 +911,25 @@ impl<'a> Model<'a> {
             Motion::Rolling => 0.5 * self.omega_l,
             Motion::Held => 0.0,
         };
-        let table = self.table_of(k);
         let kinds = self.kinds;
         let s = &mut self.slots[k];
         s.st.motion = motion;
         s.st.omega_pos_rad_per_s = omega;
         s.st.hysteresis_m = switch_threshold_m(motion);
-        if !s.members.is_empty() {
-            if motion != Motion::Rolling {
-                let mut h0_max = f64::NEG_INFINITY;
-                for m in s.members.iter_mut() {
-                    let table = kinds[m.kind].table.scaled(m.scale);
-                    let r = s.st.r_body_of(&m.rot_anchor, 0.0);
-                    m.ip = table.interpolant(&r, &mut m.facet_hint);
-                    m.h0_m = table.table().curve(m.ip).h0_m();
-                    h0_max = h0_max.max(m.h0_m);
-                }
-                s.h0_m = h0_max;
-            }
-            return;
-        }
         if motion != Motion::Rolling {
-            let r = s.st.r_body(0.0);
-            s.ip = table.interpolant(&r, &mut s.st.facet_hint);
-            s.h0_m = table.table().curve(s.ip).h0_m();
+            // Every grain's interpolant at its orientation now; the slot's
+            // h*(0) is the tallest grain's.
+            let mut h0_max = f64::NEG_INFINITY;
+            for i in 0..s.n_grains() {
+                let mut g = s.grain(i);
+                let table = kinds[g.kind].table.scaled(g.scale);
+                let r = s.st.r_body_of(&g.rot_anchor, 0.0);
+                g.ip = table.interpolant(&r, &mut g.facet_hint);
+                g.h0_m = table.table().curve(g.ip).h0_m();
+                h0_max = h0_max.max(g.h0_m);
+                s.set_grain(i, &g);
+            }
+            s.h0_m = h0_max;
         }
     }
 

@@ -27,7 +27,7 @@ pub(super) struct Outputs {
     pub(super) fn_by_kind_n: Vec<Vec<f64>>,
     record_kinds: bool,
     fn_kind_now: Vec<f64>,
-    /// Scratch of [`Self::sample_members`].
+    /// Scratch of [`Self::sample_grains`].
     member_buf: Vec<MemberForce>,
 }
 
@@ -124,79 +124,9 @@ impl Outputs {
                 } else {
                     0.0
                 };
-                if !model.slots[k].members.is_empty() {
-                    let (df, dn) = self.sample_members(model, k, to, z2, v, phi, active, record);
-                    f_n += df;
-                    n_loaded += dn;
-                    continue;
-                }
-                let (p, dz2, extra) = if active {
-                    let p = model.particle_force(k, to, z2, v, phi);
-                    let (dz2, ex2) = if p.f_load_n > 0.0 && model.slots[k].pending.is_some() {
-                        let table = model.table_of(k);
-                        let (st, phi, ip) = model.view(k, to, z2, phi);
-                        let mut hint = st.facet_hint;
-                        let curve = if st.motion == Motion::Rolling {
-                            table.curve_at(&st.r_body(phi), &mut hint)
-                        } else {
-                            table.table().curve(ip)
-                        };
-                        let d = curve.dz2_m(p.f_load_n);
-                        (d.dz2_m, d.extrapolated)
-                    } else if p.f_load_n > 0.0 {
-                        let table = model.table_of(k);
-                        let ip = model.slots[k].ip;
-                        let st = &mut model.slots[k].st;
-                        let curve = if st.motion == Motion::Rolling {
-                            table.curve_at(&st.r_body(phi), &mut st.facet_hint)
-                        } else {
-                            table.table().curve(ip)
-                        };
-                        let d = curve.dz2_m(p.f_load_n);
-                        (d.dz2_m, d.extrapolated)
-                    } else {
-                        (0.0, false)
-                    };
-                    (p, dz2, p.extrapolated || ex2)
-                } else {
-                    (PForce::default(), 0.0, false)
-                };
-                f_n += p.f_n;
-                if self.next >= self.stats_start {
-                    self.total_force_sum_n += p.f_n;
-                    if model.slots[k].st.motion == Motion::Held {
-                        self.held_force_sum_n += p.f_n;
-                    }
-                }
-                self.fn_kind_now[model.slots[k].kind] += p.f_n;
-                if p.f_load_n > 0.0 {
-                    n_loaded += 1;
-                }
-                if extra {
-                    self.extrapolated_samples += 1;
-                }
-                self.max_particle_f_load_unweighted_n =
-                    self.max_particle_f_load_unweighted_n.max(p.f_load_n);
-                if record {
-                    let (st, phi, _) = model.view(k, to, z2, phi);
-                    let theta = st.theta_rad(to);
-                    let [x, yk] = model.tri.position_m(st.rho_m, theta);
-                    let r = st.r_body(phi);
-                    self.histories.push(ParticleSample {
-                        kind: model.slots[k].kind,
-                        scale: model.slots[k].scale,
-                        t_s: to,
-                        particle: k,
-                        x_m: x,
-                        y_m: yk,
-                        r_body: [r.x, r.y, r.z],
-                        rot_body_to_world: st.rotation(to, phi),
-                        lambda: st.motion.lambda(),
-                        f_n: p.f_n,
-                        f_load_n: p.f_load_n,
-                        dz2_m: dz2,
-                    });
-                }
+                let (df, dn) = self.sample_grains(model, k, to, z2, v, phi, active, record);
+                f_n += df;
+                n_loaded += dn;
             }
             self.ts.t_s.push(to);
             self.ts.h0_m.push(z2);
@@ -213,13 +143,14 @@ impl Outputs {
         }
     }
 
-    /// The output sample of sample particle k (docs/model.md §5.5) at time
-    /// `to`: every member is reported as a particle of its own (its index,
-    /// kind, size, orientation, force and Δz2) at the body's angle about
-    /// the disc axis on its own radius (where its imprint is stamped).
-    /// Returns the body's force, N, and its number of loaded members.
+    /// The output sample of slot k at time `to`: every grain (the
+    /// particle, or every member of a sample particle, docs/model.md §5.5)
+    /// is reported as a particle of its own (its index, kind, size,
+    /// orientation, force and Δz2) at the slot's angle about the disc axis
+    /// on its own radius (where its imprint is stamped). Returns the slot's
+    /// force, N, and its number of loaded grains.
     #[allow(clippy::too_many_arguments)]
-    fn sample_members(
+    fn sample_grains(
         &mut self,
         model: &mut Model,
         k: usize,
@@ -232,10 +163,10 @@ impl Outputs {
     ) -> (f64, u32) {
         let mut each = std::mem::take(&mut self.member_buf);
         let p = if active {
-            model.sample_force(k, to, z2, v, phi, Some(&mut each))
+            model.grain_forces(k, to, z2, v, phi, Some(&mut each))
         } else {
             each.clear();
-            each.resize(model.slots[k].members.len(), MemberForce::default());
+            each.resize(model.slots[k].n_grains(), MemberForce::default());
             PForce::default()
         };
         let held = model.slots[k].st.motion == Motion::Held;
@@ -246,11 +177,9 @@ impl Outputs {
             }
         }
         let mut n_loaded = 0;
-        let slot = &model.slots[k];
-        let st = &slot.st;
-        let theta = st.theta_rad(to);
-        for (m, mf) in slot.members.iter().zip(&each) {
-            self.fn_kind_now[m.kind] += mf.f_n;
+        for (i, mf) in each.iter().enumerate() {
+            let (st, phi, g) = model.grain_at(k, i, to, z2, phi);
+            self.fn_kind_now[g.kind] += mf.f_n;
             if mf.f_load_n > 0.0 {
                 n_loaded += 1;
             }
@@ -260,17 +189,18 @@ impl Outputs {
             self.max_particle_f_load_unweighted_n =
                 self.max_particle_f_load_unweighted_n.max(mf.f_load_n);
             if record {
-                let [x, yk] = model.tri.position_m(m.rho_m, theta);
-                let r = st.r_body_of(&m.rot_anchor, phi);
+                let (particle, rho_m) = model.slots[k].grain_particle(k, i);
+                let [x, yk] = model.tri.position_m(rho_m, st.theta_rad(to));
+                let r = st.r_body_of(&g.rot_anchor, phi);
                 self.histories.push(ParticleSample {
-                    kind: m.kind,
-                    scale: m.scale,
+                    kind: g.kind,
+                    scale: g.scale,
                     t_s: to,
-                    particle: m.particle,
+                    particle,
                     x_m: x,
                     y_m: yk,
                     r_body: [r.x, r.y, r.z],
-                    rot_body_to_world: st.rotation_of(&m.rot_anchor, to, phi),
+                    rot_body_to_world: st.rotation_of(&g.rot_anchor, to, phi),
                     lambda: st.motion.lambda(),
                     f_n: mf.f_n,
                     f_load_n: mf.f_load_n,

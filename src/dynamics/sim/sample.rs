@@ -155,10 +155,9 @@ mod tests {
     use crate::dynamics::{simulate, EventSteps, SimConfig};
 
     /// Bodies of one member each run the sample-particle code path
-    /// (member forces, rolling from member anchors, member redraws, member
-    /// outputs); it must give the exact run bit for bit. Both under
-    /// `EventSteps::Exact`: a body's flips always end the step, a single
-    /// particle's do so only there.
+    /// (member initial draws, redraws and outputs); it must give the exact
+    /// run bit for bit, in both event modes: under `EventSteps::InStep` a
+    /// body's flip stays inside the step exactly as a single particle's.
     #[test]
     fn one_member_bodies_reproduce_the_exact_run_bit_for_bit() {
         let lib = analytic::ellipsoid_library(
@@ -169,42 +168,57 @@ mod tests {
         )
         .unwrap();
         let table = CurveTable::new(&lib, "analytic ellipsoid").unwrap();
-        let cfg = SimConfig {
-            n_particles: 12,
-            travel_m: 0.06,
-            event_steps: EventSteps::Exact,
-            ..Default::default()
-        };
-        let exact = simulate(&cfg, &table).unwrap();
-        GROUPED.with(|g| g.set(true));
-        let grouped = simulate(&cfg, &table);
-        GROUPED.with(|g| g.set(false));
-        let grouped = grouped.unwrap();
-        assert!(exact.counters.contact_onsets > 0 && exact.counters.reentries > 0);
-        assert_eq!(exact.counters, grouped.counters);
-        let (a, b) = (&exact.timeseries, &grouped.timeseries);
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&a.h0_m), bits(&b.h0_m));
-        assert_eq!(bits(&a.fn_n), bits(&b.fn_n));
-        assert_eq!(bits(&a.impulse_n_s), bits(&b.impulse_n_s));
-        assert_eq!(a.n_loaded, b.n_loaded);
-        assert_eq!(exact.histories, grouped.histories);
-        // The summary numbers (all but the wall time) are the same.
-        let provenance = RunProvenance {
-            library: "analytic ellipsoid".into(),
-            library_sha256: String::new(),
-            library_source: "analytic".into(),
-            library_description: String::new(),
-            interpolation: table.mode(),
-            seed: cfg.seed,
-            tribo_version: String::new(),
-            command: String::new(),
-        };
-        let json = |r: &crate::dynamics::SimResult| {
-            let mut s = summary(r, provenance.clone());
-            s.wall_time_s = 0.0;
-            serde_json::to_string(&s).unwrap()
-        };
-        assert_eq!(json(&exact), json(&grouped));
+        for event_steps in [EventSteps::Exact, EventSteps::InStep] {
+            let cfg = SimConfig {
+                n_particles: 12,
+                travel_m: 0.06,
+                event_steps,
+                ..Default::default()
+            };
+            let exact = simulate(&cfg, &table).unwrap();
+            GROUPED.with(|g| g.set(true));
+            let grouped = simulate(&cfg, &table);
+            GROUPED.with(|g| g.set(false));
+            let mut grouped = grouped.unwrap();
+            let c = &exact.counters;
+            assert!(c.contact_onsets > 0 && c.reentries > 0, "{c:?}");
+            // Every in-step flip of the grouped run is a body's.
+            assert_eq!(c.body_flips_in_step, 0);
+            assert_eq!(
+                grouped.counters.body_flips_in_step,
+                grouped.counters.flips_in_step
+            );
+            if event_steps == EventSteps::InStep {
+                assert!(c.flips_in_step > 0, "{c:?}");
+            } else {
+                assert_eq!(c.flips_in_step, 0);
+            }
+            grouped.counters.body_flips_in_step = 0;
+            assert_eq!(exact.counters, grouped.counters, "{event_steps:?}");
+            let (a, b) = (&exact.timeseries, &grouped.timeseries);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.h0_m), bits(&b.h0_m));
+            assert_eq!(bits(&a.fn_n), bits(&b.fn_n));
+            assert_eq!(bits(&a.impulse_n_s), bits(&b.impulse_n_s));
+            assert_eq!(a.n_loaded, b.n_loaded);
+            assert_eq!(exact.histories, grouped.histories);
+            // The summary numbers (all but the wall time) are the same.
+            let provenance = RunProvenance {
+                library: "analytic ellipsoid".into(),
+                library_sha256: String::new(),
+                library_source: "analytic".into(),
+                library_description: String::new(),
+                interpolation: table.mode(),
+                seed: cfg.seed,
+                tribo_version: String::new(),
+                command: String::new(),
+            };
+            let json = |r: &crate::dynamics::SimResult| {
+                let mut s = summary(r, provenance.clone());
+                s.wall_time_s = 0.0;
+                serde_json::to_string(&s).unwrap()
+            };
+            assert_eq!(json(&exact), json(&grouped));
+        }
     }
 }

@@ -41,12 +41,21 @@ pub struct SampleStats {
     pub topography_time_s: f64,
     /// Accepted steps.
     pub steps: u64,
+    /// Rejected steps (error test or non-finite state).
+    pub steps_rejected: u64,
+    /// Accepted steps cut short to end at a contact or hold event.
+    pub steps_to_events: u64,
     /// Contact onsets + releases.
     pub flips: u64,
+    /// Contact flips applied inside a step (`event_steps = "in_step"`;
+    /// included in `flips`).
+    pub flips_in_step: u64,
     /// Footprint entries + exits, re-entries and inlet holds.
     pub positional_events: u64,
     /// Particle (body) force evaluations.
     pub force_evaluations: u64,
+    /// Of those, the grains (particles or members) looked into.
+    pub grain_force_evaluations: u64,
 }
 
 /// On-CPU time of the calling thread, s (Linux schedstat; None elsewhere).
@@ -133,12 +142,16 @@ pub fn run_sample_size(
         cpu_time_s: cpu,
         topography_time_s: 0.0,
         steps: r.counters.steps_accepted,
+        steps_rejected: r.counters.steps_rejected,
+        steps_to_events: r.counters.steps_to_events,
         flips: r.counters.contact_onsets + r.counters.contact_releases,
+        flips_in_step: r.counters.flips_in_step,
         positional_events: r.counters.footprint_entries
             + r.counters.footprint_exits
             + r.counters.reentries
             + r.counters.inlet_holds,
         force_evaluations: r.counters.particle_force_evaluations,
+        grain_force_evaluations: r.counters.grain_force_evaluations,
     };
     if let Some((tc, hull)) = topography {
         let t_settle = c.settle_travel_m / c.v_t_m_per_s;
