@@ -142,14 +142,21 @@ impl ParticleState {
     /// anchor rotation `anchor` (a member of a sample particle).
     #[inline]
     pub fn r_body_of(&self, anchor: &Matrix3<f64>, phi: f64) -> Vector3<f64> {
-        let col = if self.motion == Motion::Rolling && phi != 0.0 {
+        anchor.transpose() * self.roll_column(phi)
+    }
+
+    /// The world-frame vector `R_roll(Φ)ᵀ·e_z = (−sinΦ·u_y, sinΦ·u_x, cosΦ)`
+    /// that [`Self::r_body_of`] turns into the body frame of an anchor
+    /// (e_z when not rolling): the same for every body moving with this one.
+    #[inline]
+    pub fn roll_column(&self, phi: f64) -> Vector3<f64> {
+        if self.motion == Motion::Rolling && phi != 0.0 {
             let [ux, uy] = self.roll_axis();
             let (s, c) = phi.sin_cos();
             Vector3::new(-s * uy, s * ux, c)
         } else {
             Vector3::z()
-        };
-        anchor.transpose() * col
+        }
     }
 
     /// Rotation body → world at time t with rolling angle `phi`.

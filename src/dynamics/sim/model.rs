@@ -702,7 +702,7 @@ impl<'a> Model<'a> {
         let pending = slot.pending.is_some();
         // A pending flip selects the state by time and supplies Φ.
         let after = slot.pending.as_deref().is_some_and(|p| t >= p.t_e);
-        let (h, phi, motion, speed1, h0_slot) = {
+        let (h, col, motion, speed1, h0_slot) = {
             let (st, h0_slot) = match slot.pending.as_deref() {
                 Some(p) if after => (&p.post, p.post_h0_m),
                 _ => (&slot.st, slot.h0_m),
@@ -717,7 +717,8 @@ impl<'a> Model<'a> {
                 },
                 Some(p) => p.phi_before(t),
             };
-            (h, phi, st.motion, speed1, h0_slot)
+            // The rolled direction, shared by every grain (r = R_aᵀ·col).
+            (h, st.roll_column(phi), st.motion, speed1, h0_slot)
         };
         let rolling = motion == Motion::Rolling;
         let mut out = PForce::default();
@@ -757,11 +758,7 @@ impl<'a> Model<'a> {
             let table = kinds[g.kind].table.scaled(g.scale);
             let (mut facet_hint, mut segment_hint) = (g.facet_hint, g.segment_hint);
             let curve = if rolling {
-                let st = match slot.pending.as_deref() {
-                    Some(p) if after => &p.post,
-                    _ => &slot.st,
-                };
-                table.curve_at(&st.r_body_of(&g.rot_anchor, phi), &mut facet_hint)
+                table.curve_at(&(g.rot_anchor.transpose() * col), &mut facet_hint)
             } else {
                 table.table().curve(g.ip)
             };
