@@ -230,7 +230,7 @@ pub fn sample_size_rows(runs: &[SampleStats], scene: &str) -> Vec<KnobRow> {
                         .into(),
                 wall_time_s: Some(s.cpu_time_s + s.topography_time_s),
                 note: format!(
-                    "{scene}; time: dynamics {:.3} s CPU + topography {:.3} s wall; mean h0 {:.5} mm (err {:.1e}), std h0 {:.3} µm (err {:.1e}), mean F_N/F_g {:.4} (err {:.1e}), std F_N/F_g {:.4} (err {:.1e}){topo}; {} steps, {} flips, {} positional events",
+                    "{scene}; time: dynamics {:.3} s CPU + topography {:.3} s wall; mean h0 {:.5} mm (err {:.1e}), std h0 {:.3} µm (err {:.1e}), mean F_N/F_g {:.4} (err {:.1e}), std F_N/F_g {:.4} (err {:.1e}){topo}; {} steps ({} ended at an event), {} flips ({} inside a step), {} positional events, {} grains looked into",
                     s.cpu_time_s,
                     s.topography_time_s,
                     s.h0_mean_m * 1e3,
@@ -242,8 +242,11 @@ pub fn sample_size_rows(runs: &[SampleStats], scene: &str) -> Vec<KnobRow> {
                     s.fn_std_over_fg,
                     e[7],
                     s.steps,
+                    s.steps_to_events,
                     s.flips,
-                    s.positional_events
+                    s.flips_in_step,
+                    s.positional_events,
+                    s.grain_force_evaluations
                 ),
             }
         })
