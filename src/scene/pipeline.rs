@@ -547,6 +547,7 @@ pub fn run_scene(
             "steps_accepted": dyn_summary.counters.steps_accepted,
             "event_steps": scene.integrator.event_steps,
             "flips_in_step": dyn_summary.counters.flips_in_step,
+            "body_flips_in_step": dyn_summary.counters.body_flips_in_step,
             "positional_in_step": dyn_summary.counters.positional_in_step,
             "extrapolated_evaluations": dyn_summary.counters.extrapolated_evaluations,
             "inlet_hold_load": scene.inlet_hold_load,
