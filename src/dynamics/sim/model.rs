@@ -99,15 +99,7 @@ impl Slot {
     /// Grain i as the slot holds it (before a pending flip).
     pub(super) fn grain(&self, i: usize) -> Grain {
         match self.members.get(i) {
-            Some(m) => Grain {
-                kind: m.kind,
-                scale: m.scale,
-                rot_anchor: m.rot_anchor,
-                ip: m.ip,
-                h0_m: m.h0_m,
-                facet_hint: m.facet_hint,
-                segment_hint: m.segment_hint,
-            },
+            Some(m) => m.grain,
             None => Grain {
                 kind: self.kind,
                 scale: self.scale,
@@ -123,13 +115,7 @@ impl Slot {
     /// Stores grain i's anchor, interpolant, h*(0) and hints in the slot.
     pub(super) fn set_grain(&mut self, i: usize, g: &Grain) {
         match self.members.get_mut(i) {
-            Some(m) => {
-                m.rot_anchor = g.rot_anchor;
-                m.ip = g.ip;
-                m.h0_m = g.h0_m;
-                m.facet_hint = g.facet_hint;
-                m.segment_hint = g.segment_hint;
-            }
+            Some(m) => m.grain = *g,
             None => {
                 self.st.rot_anchor = g.rot_anchor;
                 self.ip = g.ip;
@@ -152,8 +138,8 @@ impl Slot {
             }
         }
         if let Some(m) = self.members.get_mut(i) {
-            m.facet_hint = facet_hint;
-            m.segment_hint = segment_hint;
+            m.grain.facet_hint = facet_hint;
+            m.grain.segment_hint = segment_hint;
         } else {
             self.st.facet_hint = facet_hint;
             self.st.segment_hint = segment_hint;
@@ -235,16 +221,9 @@ pub(super) struct Member {
     /// draws in the exact run): where it is reported and stamped. The body
     /// moves on its first member's radius.
     pub(super) rho_m: f64,
-    pub(super) kind: usize,
-    pub(super) scale: f64,
-    /// Rotation body → world at the body's anchor time.
-    pub(super) rot_anchor: Matrix3<f64>,
-    /// Interpolant while the body does not roll.
-    pub(super) ip: Interpolant,
-    /// h*(0) while the body does not roll, m.
-    pub(super) h0_m: f64,
-    pub(super) facet_hint: usize,
-    pub(super) segment_hint: usize,
+    /// Kind, size, anchor rotation, interpolant and h*(0) (while the body
+    /// does not roll) and search hints.
+    pub(super) grain: Grain,
     /// The member's random stream (stream `particle`, as in the exact run).
     pub(super) rng: ChaCha8Rng,
 }
@@ -893,7 +872,7 @@ impl<'a> Model<'a> {
         let phi = y[3 + k];
         let rot = s.st.rotation(t, phi);
         for m in s.members.iter_mut() {
-            m.rot_anchor = s.st.rotation_of(&m.rot_anchor, t, phi);
+            m.grain.rot_anchor = s.st.rotation_of(&m.grain.rot_anchor, t, phi);
         }
         let theta = theta_exact.unwrap_or_else(|| s.st.theta_rad(t));
         s.st.rot_anchor = rot;
@@ -1035,11 +1014,12 @@ impl<'a> Model<'a> {
                     for m in s.members.iter_mut() {
                         let xi1: f64 = m.rng.random();
                         m.rho_m = sample_radius_eq4(&sector, xi1);
-                        m.rot_anchor = draw_rotation(&mut m.rng);
-                        let kind = &self.kinds[m.kind];
-                        m.scale = kind.draw_scale(&mut m.rng);
+                        m.grain.rot_anchor = draw_rotation(&mut m.rng);
+                        let kind = &self.kinds[m.grain.kind];
+                        m.grain.scale = kind.draw_scale(&mut m.rng);
                         if !kind.size.is_single() {
-                            self.drawn_sizes_m[m.kind].push(m.scale * kind.reference_size_m);
+                            self.drawn_sizes_m[m.grain.kind]
+                                .push(m.grain.scale * kind.reference_size_m);
                         }
                     }
                     s.st.rho_m = s.members[0].rho_m;

@@ -1,7 +1,7 @@
 //! Statistical sample particles (docs/model.md §5.5): the initial state of
 //! the bodies that each carry several particles.
 
-use super::model::{Member, Model, PosEvent, Slot};
+use super::model::{Grain, Member, Model, PosEvent, Slot};
 use super::{DynamicsError, EVENT_TOL_M};
 use crate::curves::eval::Interpolant;
 use crate::dynamics::particles::{
@@ -66,17 +66,19 @@ impl Model<'_> {
                 members.push(Member {
                     particle,
                     rho_m: rho,
-                    kind,
-                    scale,
-                    rot_anchor,
-                    ip: Interpolant {
-                        w: [(0, 1.0), (0, 0.0), (0, 0.0)],
-                        base_m: 0.0,
+                    grain: Grain {
+                        kind,
                         scale,
+                        rot_anchor,
+                        ip: Interpolant {
+                            w: [(0, 1.0), (0, 0.0), (0, 0.0)],
+                            base_m: 0.0,
+                            scale,
+                        },
+                        h0_m: 0.0,
+                        facet_hint: 0,
+                        segment_hint: 0,
                     },
-                    h0_m: 0.0,
-                    facet_hint: 0,
-                    segment_hint: 0,
                     rng,
                 });
             }
@@ -86,7 +88,7 @@ impl Model<'_> {
                 theta_anchor_rad: theta,
                 t_anchor_s: 0.0,
                 omega_pos_rad_per_s: self.omega_l,
-                rot_anchor: members[0].rot_anchor,
+                rot_anchor: members[0].grain.rot_anchor,
                 motion: Motion::Carried,
                 intervals: self.tri.footprint_intervals(rho),
                 in_footprint: false,
@@ -98,9 +100,9 @@ impl Model<'_> {
             };
             self.slots.push(Slot {
                 st,
-                ip: members[0].ip,
-                kind: members[0].kind,
-                scale: members[0].scale,
+                ip: members[0].grain.ip,
+                kind: members[0].grain.kind,
+                scale: members[0].grain.scale,
                 h0_m: 0.0,
                 next_kind: PosEvent::None,
                 next_interval: 0,
@@ -119,7 +121,7 @@ impl Model<'_> {
                     while self.slots[b].h0_m >= gap {
                         attempts += 1;
                         let s = &mut self.slots[b];
-                        for m in s.members.iter_mut().filter(|m| m.h0_m >= gap) {
+                        for m in s.members.iter_mut().filter(|m| m.grain.h0_m >= gap) {
                             if attempts > 100_000 {
                                 return Err(DynamicsError::NoFit {
                                     particle: m.particle,
@@ -127,10 +129,13 @@ impl Model<'_> {
                                     x_m: x,
                                     y_m: yb,
                                     attempts,
-                                    h_min_m: self.kinds[m.kind].table.scaled(m.scale).min_h0_m(),
+                                    h_min_m: self.kinds[m.grain.kind]
+                                        .table
+                                        .scaled(m.grain.scale)
+                                        .min_h0_m(),
                                 });
                             }
-                            m.rot_anchor = draw_rotation(&mut m.rng);
+                            m.grain.rot_anchor = draw_rotation(&mut m.rng);
                             self.c.initial_overlap_redraws += 1;
                         }
                         self.set_motion(b, Motion::Carried);
