@@ -1,7 +1,7 @@
 //! Statistical sample particles (docs/model.md §5.5): the initial state of
 //! the bodies that each carry several particles.
 
-use super::model::{Member, Model, PosEvent, Slot};
+use super::model::{Grain, Member, Model, PosEvent, Slot};
 use super::{DynamicsError, EVENT_TOL_M};
 use crate::curves::eval::Interpolant;
 use crate::dynamics::particles::{
@@ -66,17 +66,19 @@ impl Model<'_> {
                 members.push(Member {
                     particle,
                     rho_m: rho,
-                    kind,
-                    scale,
-                    rot_anchor,
-                    ip: Interpolant {
-                        w: [(0, 1.0), (0, 0.0), (0, 0.0)],
-                        base_m: 0.0,
+                    grain: Grain {
+                        kind,
                         scale,
+                        rot_anchor,
+                        ip: Interpolant {
+                            w: [(0, 1.0), (0, 0.0), (0, 0.0)],
+                            base_m: 0.0,
+                            scale,
+                        },
+                        h0_m: 0.0,
+                        facet_hint: 0,
+                        segment_hint: 0,
                     },
-                    h0_m: 0.0,
-                    facet_hint: 0,
-                    segment_hint: 0,
                     rng,
                 });
             }
@@ -86,7 +88,7 @@ impl Model<'_> {
                 theta_anchor_rad: theta,
                 t_anchor_s: 0.0,
                 omega_pos_rad_per_s: self.omega_l,
-                rot_anchor: members[0].rot_anchor,
+                rot_anchor: members[0].grain.rot_anchor,
                 motion: Motion::Carried,
                 intervals: self.tri.footprint_intervals(rho),
                 in_footprint: false,
@@ -98,9 +100,9 @@ impl Model<'_> {
             };
             self.slots.push(Slot {
                 st,
-                ip: members[0].ip,
-                kind: members[0].kind,
-                scale: members[0].scale,
+                ip: members[0].grain.ip,
+                kind: members[0].grain.kind,
+                scale: members[0].grain.scale,
                 h0_m: 0.0,
                 next_kind: PosEvent::None,
                 next_interval: 0,
@@ -120,7 +122,7 @@ impl Model<'_> {
                     while self.slots[b].h0_m >= gap {
                         attempts += 1;
                         let s = &mut self.slots[b];
-                        for m in s.members.iter_mut().filter(|m| m.h0_m >= gap) {
+                        for m in s.members.iter_mut().filter(|m| m.grain.h0_m >= gap) {
                             if attempts > 100_000 {
                                 return Err(DynamicsError::NoFit {
                                     particle: m.particle,
@@ -128,10 +130,13 @@ impl Model<'_> {
                                     x_m: x,
                                     y_m: yb,
                                     attempts,
-                                    h_min_m: self.kinds[m.kind].table.scaled(m.scale).min_h0_m(),
+                                    h_min_m: self.kinds[m.grain.kind]
+                                        .table
+                                        .scaled(m.grain.scale)
+                                        .min_h0_m(),
                                 });
                             }
-                            m.rot_anchor = draw_rotation(&mut m.rng);
+                            m.grain.rot_anchor = draw_rotation(&mut m.rng);
                             self.c.initial_overlap_redraws += 1;
                         }
                         self.set_motion(b, Motion::Carried);
@@ -156,10 +161,9 @@ mod tests {
     use crate::dynamics::{simulate, EventSteps, SimConfig};
 
     /// Bodies of one member each run the sample-particle code path
-    /// (member forces, rolling from member anchors, member redraws, member
-    /// outputs); it must give the exact run bit for bit. Both under
-    /// `EventSteps::Exact`: a body's flips always end the step, a single
-    /// particle's do so only there.
+    /// (member initial draws, redraws and outputs); it must give the exact
+    /// run bit for bit, in both event modes: under `EventSteps::InStep` a
+    /// body's flip stays inside the step exactly as a single particle's.
     #[test]
     fn one_member_bodies_reproduce_the_exact_run_bit_for_bit() {
         let lib = analytic::ellipsoid_library(
@@ -170,42 +174,57 @@ mod tests {
         )
         .unwrap();
         let table = CurveTable::new(&lib, "analytic ellipsoid").unwrap();
-        let cfg = SimConfig {
-            n_particles: 12,
-            travel_m: 0.06,
-            event_steps: EventSteps::Exact,
-            ..Default::default()
-        };
-        let exact = simulate(&cfg, &table).unwrap();
-        GROUPED.with(|g| g.set(true));
-        let grouped = simulate(&cfg, &table);
-        GROUPED.with(|g| g.set(false));
-        let grouped = grouped.unwrap();
-        assert!(exact.counters.contact_onsets > 0 && exact.counters.reentries > 0);
-        assert_eq!(exact.counters, grouped.counters);
-        let (a, b) = (&exact.timeseries, &grouped.timeseries);
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&a.h0_m), bits(&b.h0_m));
-        assert_eq!(bits(&a.fn_n), bits(&b.fn_n));
-        assert_eq!(bits(&a.impulse_n_s), bits(&b.impulse_n_s));
-        assert_eq!(a.n_loaded, b.n_loaded);
-        assert_eq!(exact.histories, grouped.histories);
-        // The summary numbers (all but the wall time) are the same.
-        let provenance = RunProvenance {
-            library: "analytic ellipsoid".into(),
-            library_sha256: String::new(),
-            library_source: "analytic".into(),
-            library_description: String::new(),
-            interpolation: table.mode(),
-            seed: cfg.seed,
-            tribo_version: String::new(),
-            command: String::new(),
-        };
-        let json = |r: &crate::dynamics::SimResult| {
-            let mut s = summary(r, provenance.clone());
-            s.wall_time_s = 0.0;
-            serde_json::to_string(&s).unwrap()
-        };
-        assert_eq!(json(&exact), json(&grouped));
+        for event_steps in [EventSteps::Exact, EventSteps::InStep] {
+            let cfg = SimConfig {
+                n_particles: 12,
+                travel_m: 0.06,
+                event_steps,
+                ..Default::default()
+            };
+            let exact = simulate(&cfg, &table).unwrap();
+            GROUPED.with(|g| g.set(true));
+            let grouped = simulate(&cfg, &table);
+            GROUPED.with(|g| g.set(false));
+            let mut grouped = grouped.unwrap();
+            let c = &exact.counters;
+            assert!(c.contact_onsets > 0 && c.reentries > 0, "{c:?}");
+            // Every in-step flip of the grouped run is a body's.
+            assert_eq!(c.body_flips_in_step, 0);
+            assert_eq!(
+                grouped.counters.body_flips_in_step,
+                grouped.counters.flips_in_step
+            );
+            if event_steps == EventSteps::InStep {
+                assert!(c.flips_in_step > 0, "{c:?}");
+            } else {
+                assert_eq!(c.flips_in_step, 0);
+            }
+            grouped.counters.body_flips_in_step = 0;
+            assert_eq!(exact.counters, grouped.counters, "{event_steps:?}");
+            let (a, b) = (&exact.timeseries, &grouped.timeseries);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.h0_m), bits(&b.h0_m));
+            assert_eq!(bits(&a.fn_n), bits(&b.fn_n));
+            assert_eq!(bits(&a.impulse_n_s), bits(&b.impulse_n_s));
+            assert_eq!(a.n_loaded, b.n_loaded);
+            assert_eq!(exact.histories, grouped.histories);
+            // The summary numbers (all but the wall time) are the same.
+            let provenance = RunProvenance {
+                library: "analytic ellipsoid".into(),
+                library_sha256: String::new(),
+                library_source: "analytic".into(),
+                library_description: String::new(),
+                interpolation: table.mode(),
+                seed: cfg.seed,
+                tribo_version: String::new(),
+                command: String::new(),
+            };
+            let json = |r: &crate::dynamics::SimResult| {
+                let mut s = summary(r, provenance.clone());
+                s.wall_time_s = 0.0;
+                serde_json::to_string(&s).unwrap()
+            };
+            assert_eq!(json(&exact), json(&grouped));
+        }
     }
 }
