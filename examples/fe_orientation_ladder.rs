@@ -9,8 +9,8 @@
 //! reference; the ladder's own step (standard → fine) says how converged it is.
 //!
 //! With `--ccx small,finite` every level's job is also run in CalculiX 3-D
-//! (the same block mesh in quadratic tetrahedra, the job's height field as
-//! a rigid surface), an independent code on the same route.
+//! (the same block mesh in quadratic tetrahedra, the particle's exact lower
+//! surface as a rigid indenter), an independent code on the same route.
 //!
 //! A job's contact class comes from the hull: the vertices within
 //! `--class-tol-um` (default 1 µm) of the lowest point along the pressing
@@ -31,7 +31,7 @@ use std::path::PathBuf;
 use tribo::curves::CurveLibrary;
 use tribo::fe::backend::run_job_blocking;
 use tribo::fe::calculix::CcxKinematics;
-use tribo::fe::calculix3d::{run_3d_blocking, Indent3dModel};
+use tribo::fe::calculix3d::{posed_lower_surface, run_3d_blocking, Indent3dModel};
 use tribo::fe::levels::AccuracyLevel;
 use tribo::fe::manifest::Body;
 use tribo::fe::prepare::plan_job;
@@ -271,7 +271,8 @@ fn main() -> anyhow::Result<()> {
                     };
                     let model = Indent3dModel::for_job(&plan.input, k, ccx_depth_mm);
                     let cdir = work.join(format!("o{i:02}-{body_name}-{level}-ccx-{kin}"));
-                    let r = run_3d_blocking(&plan.input, &model, &cdir)?;
+                    let indenter = posed_lower_surface(&particle, &s);
+                    let r = run_3d_blocking(&plan.input, &indenter, &model, &cdir)?;
                     eprintln!(
                         "  ccx {kin}: {} C3D10, {} contact faces, {} wedges, completed {}, {} increments, {:.0} CPU-s",
                         r.mesh.block_elements, r.mesh.contact_faces, r.mesh.indenter_elements,

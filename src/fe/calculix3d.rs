@@ -1,11 +1,12 @@
 //! A 3-D CalculiX reference for one job of the FE pipeline: the block that
 //! the job's `block.geo` describes, meshed by gmsh with quadratic
-//! tetrahedra (C3D10), and the job's own height field as a rigid indenter
-//! (a layer of C3D6 wedges on the grid's triangles, every node driven), so
-//! that a non-axisymmetric case (a vertex, an edge) can be checked against
-//! code not written here, in small or finite strain (NLGEOM). The deck is
-//! `templates/calculix/indent_3d.inp`; the mesh include is written here.
-//! Units mm–N–MPa inside the deck.
+//! tetrahedra (C3D10), pressed by the particle's exact lower surface in
+//! the job's frame (its down-facing hull triangles as a rigid layer of C3D6
+//! wedges, every node driven; the decks see the P1 interpolant of the
+//! sampled height field instead), so that a non-axisymmetric case (a
+//! vertex, an edge) can be checked against code not written here, in small
+//! or finite strain (NLGEOM). The deck is `templates/calculix/indent_3d.inp`;
+//! the mesh include is written here. Units mm–N–MPa inside the deck.
 
 use crate::fe::backend::dolfinx::Dolfinx;
 use crate::fe::backend::JobInput;
@@ -13,7 +14,9 @@ use crate::fe::calculix::{
     ccx_command, ccx_version, depth_at_time_mm, depth_schedule, plastic_table, read_total_forces,
     run_logged, time_at_depth, CalculixError, CcxKinematics,
 };
-use crate::fe::job::HeightField;
+use crate::particle::posed_frame;
+use crate::particle::Particle;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -38,14 +41,14 @@ pub struct Indent3dModel {
     pub penalty_factor: f64,
     /// Cap on each depth increment relative to the depth reached (beyond 1 µm).
     pub max_increment_per_depth: f64,
-    /// The indenter covers |x|, |y| ≤ this, mm (the footprint at the final
-    /// depth with a margin).
+    /// The contact surface of the block is its top within |x|, |y| ≤ this,
+    /// mm (the footprint at the final depth with a margin).
     pub indenter_half_width_mm: f64,
 }
 
 impl Indent3dModel {
     /// Settings for `job` pushed to `depth_max_mm`: K = 10·E/h_fine,
-    /// increments ≤ 5 % of the depth, the indenter over 1.5× the
+    /// increments ≤ 5 % of the depth, the contact surface over 1.5× the
     /// footprint's half-extent at that depth (at least 3 grid cells).
     pub fn for_job(job: &JobInput, kinematics: CcxKinematics, depth_max_mm: f64) -> Self {
         let hf = &job.height_field;
@@ -95,9 +98,59 @@ pub struct Ccx3dRun {
     pub ccx_version: String,
 }
 
+/// The rigid indenter of a 3-D run: the particle's lower surface in the
+/// job's frame (lowest point at the origin, z the height above it), mm.
+#[derive(Debug, Clone)]
+pub struct RigidIndenter {
+    /// Vertices, mm.
+    pub vertices_mm: Vec<[f64; 3]>,
+    /// Triangles, counter-clockwise seen from above.
+    pub triangles: Vec<[usize; 3]>,
+}
+
+/// The down-facing triangles of `p` pressed along −`r_body`, in the frame
+/// of the job's height field ([`posed_frame`]).
+pub fn posed_lower_surface(p: &Particle, r_body: &Vector3<f64>) -> RigidIndenter {
+    let f = posed_frame(p, r_body);
+    let pos: Vec<[f64; 3]> = f
+        .rotated
+        .iter()
+        .map(|v| {
+            let q = v.coords - f.shift;
+            [q.x * 1e3, q.y * 1e3, q.z * 1e3]
+        })
+        .collect();
+    let mut index = vec![usize::MAX; pos.len()];
+    let mut out = RigidIndenter {
+        vertices_mm: Vec::new(),
+        triangles: Vec::new(),
+    };
+    for t in &p.triangles {
+        let [a, b, c] = t.map(|i| i as usize);
+        let (pa, pb, pc) = (pos[a], pos[b], pos[c]);
+        let nz = (pb[0] - pa[0]) * (pc[1] - pa[1]) - (pb[1] - pa[1]) * (pc[0] - pa[0]);
+        if nz >= 0.0 {
+            continue; // the outward normal does not point down
+        }
+        // reversed: counter-clockwise from above
+        let tri = [a, c, b].map(|i| {
+            if index[i] == usize::MAX {
+                index[i] = out.vertices_mm.len();
+                out.vertices_mm.push(pos[i]);
+            }
+            index[i]
+        });
+        out.triangles.push(tri);
+    }
+    out
+}
+
+/// Nodes (id → x, y, z) of a mesh.
+type NodeMap = BTreeMap<usize, [f64; 3]>;
+
 /// Nodes (id → x, y, z) and C3D10 elements (id, 10 node ids) of a gmsh
 /// `.inp` file (other element types are skipped).
-fn read_gmsh_inp(path: &Path) -> Result<(BTreeMap<usize, [f64; 3]>, Vec<[usize; 11]>), CalculixError> {
+fn read_gmsh_inp(path: &Path) -> Result<(NodeMap, Vec<[usize; 11]>), CalculixError> {
     let text = std::fs::read_to_string(path).map_err(|source| CalculixError::Io {
         path: path.to_path_buf(),
         source,
@@ -130,10 +183,16 @@ fn read_gmsh_inp(path: &Path) -> Result<(BTreeMap<usize, [f64; 3]>, Vec<[usize; 
         if t.is_empty() || block == Block::Other {
             continue;
         }
-        let v: Vec<&str> = t.split(',').map(str::trim).filter(|x| !x.is_empty()).collect();
+        let v: Vec<&str> = t
+            .split(',')
+            .map(str::trim)
+            .filter(|x| !x.is_empty())
+            .collect();
         match block {
             Block::Node if v.len() >= 4 => {
-                let id = v[0].parse().map_err(|_| bad(format!("bad node line `{t}`")))?;
+                let id = v[0]
+                    .parse()
+                    .map_err(|_| bad(format!("bad node line `{t}`")))?;
                 let mut x = [0.0; 3];
                 for k in 0..3 {
                     x[k] = v[k + 1]
@@ -172,72 +231,54 @@ fn tet_face_without(missing: usize) -> u8 {
 }
 
 /// Writes `mesh.inp`: the block (nodes, C3D10 `EBLOCK`, `NBASE`, the top
-/// faces within the indenter's square as `SBLOCKTOP`) and the indenter
-/// (wedges `EINDENTER` on the height grid, `NINDENTER`, lower faces
-/// `SINDENTER`).
+/// faces within |x|, |y| ≤ `half_mm` as `SBLOCKTOP`) and the indenter
+/// (a wedge `EINDENTER` on every triangle, extruded upwards, `NINDENTER`,
+/// lower faces `SINDENTER`).
 fn mesh_3d_text(
-    nodes: &BTreeMap<usize, [f64; 3]>,
+    nodes: &NodeMap,
     tets: &[[usize; 11]],
-    hf: &HeightField,
+    indenter: &RigidIndenter,
     half_mm: f64,
 ) -> Result<(String, Mesh3dStats), CalculixError> {
-    let (z_lo, z_hi) = nodes.values().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
-        (a.0.min(p[2]), a.1.max(p[2]))
-    });
+    let (z_lo, z_hi) = nodes
+        .values()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+            (a.0.min(p[2]), a.1.max(p[2]))
+        });
     let tol = 1e-9 * (z_hi - z_lo).max(1.0);
+    let join = |v: &[usize]| {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     let mut s = String::new();
     let _ = writeln!(s, "*NODE, NSET=NBLOCK");
     for (id, p) in nodes {
         let _ = writeln!(s, "{id}, {:.12e}, {:.12e}, {:.12e}", p[0], p[1], p[2]);
     }
-    // indenter nodes: grid points inside the square, bottom (the surface) and top
-    let mm = 1e3;
-    let ix_of = |x_mm: f64| ((x_mm / mm - hf.x0_m) / hf.dx_m).round() as i64;
-    let iy_of = |y_mm: f64| ((y_mm / mm - hf.y0_m) / hf.dy_m).round() as i64;
-    let (i0, i1) = (ix_of(-half_mm).max(0), ix_of(half_mm).min(hf.nx as i64 - 1));
-    let (j0, j1) = (iy_of(-half_mm).max(0), iy_of(half_mm).min(hf.ny as i64 - 1));
-    if i1 - i0 < 2 || j1 - j0 < 2 {
-        return Err(CalculixError::Invalid(format!(
-            "indenter half-width {half_mm} mm covers fewer than 2 grid cells"
-        )));
-    }
+    // indenter nodes: every vertex (the surface) and a copy above it
     let base = nodes.keys().max().copied().unwrap_or(0);
-    let (ni, nj) = ((i1 - i0 + 1) as usize, (j1 - j0 + 1) as usize);
-    let thickness_mm = 10.0 * hf.dx_m * mm;
-    let node_id = |i: usize, j: usize, top: bool| base + 1 + (j * ni + i) * 2 + usize::from(top);
+    let node_id = |v: usize, top: bool| base + 1 + 2 * v + usize::from(top);
+    let thickness_mm = 0.1 * (z_hi - z_lo);
     let _ = writeln!(s, "*NODE, NSET=NINDENTER");
-    for j in 0..nj {
-        for i in 0..ni {
-            let (gx, gy) = (i0 as usize + i, j0 as usize + j);
-            let h = hf.height_m[gy * hf.nx + gx];
-            if h >= HeightField::MISS_M {
-                return Err(CalculixError::Invalid(format!(
-                    "the indenter square (half-width {half_mm} mm) reaches where the height field misses the particle"
-                )));
-            }
-            let x = (hf.x0_m + gx as f64 * hf.dx_m) * mm;
-            let y = (hf.y0_m + gy as f64 * hf.dy_m) * mm;
-            let z = h * mm;
-            let _ = writeln!(s, "{}, {x:.12e}, {y:.12e}, {z:.12e}", node_id(i, j, false));
+    for (v, p) in indenter.vertices_mm.iter().enumerate() {
+        for top in [false, true] {
+            let z = p[2] + if top { thickness_mm } else { 0.0 };
             let _ = writeln!(
                 s,
-                "{}, {x:.12e}, {y:.12e}, {:.12e}",
-                node_id(i, j, true),
-                z + thickness_mm
+                "{}, {:.12e}, {:.12e}, {z:.12e}",
+                node_id(v, top),
+                p[0],
+                p[1]
             );
         }
     }
     let _ = writeln!(s, "*ELEMENT, TYPE=C3D10, ELSET=EBLOCK");
     let mut top_faces = Vec::new();
-    let mut base_nodes = Vec::new();
     for e in tets {
-        let _ = writeln!(
-            s,
-            "{}",
-            e.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", ")
-        );
-        let corners = [e[1], e[2], e[3], e[4]];
-        let on_top: Vec<bool> = corners
+        let _ = writeln!(s, "{}", join(e));
+        let on_top: Vec<bool> = e[1..5]
             .iter()
             .map(|n| {
                 let p = nodes[n];
@@ -249,46 +290,39 @@ fn mesh_3d_text(
             top_faces.push((e[0], tet_face_without(missing)));
         }
     }
-    for (id, p) in nodes {
-        if (p[2] - z_lo).abs() < tol {
-            base_nodes.push(*id);
-        }
+    if top_faces.is_empty() {
+        return Err(CalculixError::Invalid(format!(
+            "no block face lies within |x|, |y| <= {half_mm} mm of the first contact point"
+        )));
     }
-    let mut wedge = tets.iter().map(|e| e[0]).max().unwrap_or(0) + 1;
-    let first_wedge = wedge;
+    let first_wedge = tets.iter().map(|e| e[0]).max().unwrap_or(0) + 1;
     let _ = writeln!(s, "*ELEMENT, TYPE=C3D6, ELSET=EINDENTER");
-    for j in 0..nj - 1 {
-        for i in 0..ni - 1 {
-            // the cell's two triangles, counter-clockwise from above:
-            // (0,0),(1,0),(1,1) and (0,0),(1,1),(0,1)
-            for tri in [[(0, 0), (1, 0), (1, 1)], [(0, 0), (1, 1), (0, 1)]] {
-                let b: Vec<usize> = tri.iter().map(|&(a, c)| node_id(i + a, j + c, false)).collect();
-                let t: Vec<usize> = tri.iter().map(|&(a, c)| node_id(i + a, j + c, true)).collect();
-                let _ = writeln!(s, "{wedge}, {}, {}, {}, {}, {}, {}", b[0], b[1], b[2], t[0], t[1], t[2]);
-                wedge += 1;
-            }
-        }
-    }
-    let _ = writeln!(s, "*NSET, NSET=NBASE");
-    for chunk in base_nodes.chunks(12) {
+    for (w, t) in indenter.triangles.iter().enumerate() {
+        let b = t.map(|v| node_id(v, false));
+        let u = t.map(|v| node_id(v, true));
         let _ = writeln!(
             s,
-            "{}",
-            chunk.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", ")
+            "{}, {}",
+            first_wedge + w,
+            join(&[b[0], b[1], b[2], u[0], u[1], u[2]])
         );
+    }
+    let base_nodes: Vec<usize> = nodes
+        .iter()
+        .filter(|(_, p)| (p[2] - z_lo).abs() < tol)
+        .map(|(id, _)| *id)
+        .collect();
+    let _ = writeln!(s, "*NSET, NSET=NBASE");
+    for chunk in base_nodes.chunks(12) {
+        let _ = writeln!(s, "{}", join(chunk));
     }
     let _ = writeln!(s, "*SURFACE, NAME=SBLOCKTOP, TYPE=ELEMENT");
     for (e, f) in &top_faces {
         let _ = writeln!(s, "{e}, S{f}");
     }
     let _ = writeln!(s, "*SURFACE, NAME=SINDENTER, TYPE=ELEMENT");
-    for w in first_wedge..wedge {
-        let _ = writeln!(s, "{w}, S1");
-    }
-    if top_faces.is_empty() {
-        return Err(CalculixError::Invalid(
-            "no block face lies under the indenter square".into(),
-        ));
+    for w in 0..indenter.triangles.len() {
+        let _ = writeln!(s, "{}, S1", first_wedge + w);
     }
     Ok((
         s,
@@ -296,7 +330,7 @@ fn mesh_3d_text(
             block_nodes: nodes.len(),
             block_elements: tets.len(),
             contact_faces: top_faces.len(),
-            indenter_elements: wedge - first_wedge,
+            indenter_elements: indenter.triangles.len(),
         },
     ))
 }
@@ -306,6 +340,7 @@ fn mesh_3d_text(
 /// CPU seconds.
 pub fn write_job_3d(
     job: &JobInput,
+    indenter: &RigidIndenter,
     m: &Indent3dModel,
     dir: &Path,
 ) -> Result<(Command, Mesh3dStats, f64), CalculixError> {
@@ -326,8 +361,17 @@ pub fn write_job_3d(
     let gp = dir.join("block.geo");
     crate::util::atomic_write(&gp, geo.as_bytes()).map_err(io(&gp))?;
     let mut gmsh = Command::new("gmsh");
-    gmsh.args(["-3", "-order", "2", "-format", "inp", "block.geo", "-o", "block.inp"])
-        .current_dir(dir);
+    gmsh.args([
+        "-3",
+        "-order",
+        "2",
+        "-format",
+        "inp",
+        "block.geo",
+        "-o",
+        "block.inp",
+    ])
+    .current_dir(dir);
     let g = run_logged(gmsh, dir)?;
     let _ = std::fs::rename(dir.join("ccx.log"), dir.join("gmsh.log"));
     if !g.success {
@@ -338,7 +382,7 @@ pub fn write_job_3d(
         )));
     }
     let (nodes, tets) = read_gmsh_inp(&dir.join("block.inp"))?;
-    let (mesh, stats) = mesh_3d_text(&nodes, &tets, &job.height_field, m.indenter_half_width_mm)?;
+    let (mesh, stats) = mesh_3d_text(&nodes, &tets, indenter, m.indenter_half_width_mm)?;
     let mp = dir.join("mesh.inp");
     crate::util::atomic_write(&mp, mesh.as_bytes()).map_err(io(&mp))?;
     let material = &job.material;
@@ -374,8 +418,12 @@ pub fn write_job_3d(
     ctx.insert("max_increments", &5000);
     ctx.insert("dt_min", &"1e-7");
     ctx.insert("dt_max", &format!("{dt_max:.6e}"));
-    let dt0 = time_at_depth(&amplitude, m.depth_max_mm, 0.2 * super::calculix::RAMP_START_MM)
-        .min(dt_max);
+    let dt0 = time_at_depth(
+        &amplitude,
+        m.depth_max_mm,
+        0.2 * super::calculix::RAMP_START_MM,
+    )
+    .min(dt_max);
     ctx.insert("dt0", &format!("{dt0:.6e}"));
     let deck = tera::Tera::one_off(DECK_3D_TEMPLATE, &ctx, false)
         .map_err(|e| CalculixError::Template(format!("{e:?}")))?;
@@ -385,14 +433,16 @@ pub fn write_job_3d(
     Ok((ccx_command(dir, DECK_3D_FILE), stats, g.cpu_s))
 }
 
-/// Writes, runs (blocking) and reads one 3-D model of `job`.
+/// Writes, runs (blocking) and reads one 3-D model of `job` pressed by
+/// `indenter` ([`posed_lower_surface`] of the job's particle and orientation).
 pub fn run_3d_blocking(
     job: &JobInput,
+    indenter: &RigidIndenter,
     m: &Indent3dModel,
     dir: &Path,
 ) -> Result<Ccx3dRun, CalculixError> {
     let version = ccx_version()?;
-    let (cmd, mesh, gmsh_cpu_s) = write_job_3d(job, m, dir)?;
+    let (cmd, mesh, gmsh_cpu_s) = write_job_3d(job, indenter, m, dir)?;
     let done = run_logged(cmd, dir)?;
     let (pts, _) = depth_schedule(m.depth_max_mm, Some(m.max_increment_per_depth));
     let curve: Vec<(f64, f64)> = read_total_forces(&dir.join("indent.dat"), "NINDENTER")?
@@ -413,4 +463,53 @@ pub fn run_3d_blocking(
         wall_s: done.wall_s,
         ccx_version: version,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lower_surface_is_counter_clockwise_from_above_and_touches_at_the_origin() {
+        let p = Particle::builtin_example();
+        let r = Vector3::new(0.3, -0.5, 0.8).normalize();
+        let ind = posed_lower_surface(&p, &r);
+        assert!(!ind.triangles.is_empty() && ind.triangles.len() < p.triangles.len());
+        let z_min = ind
+            .vertices_mm
+            .iter()
+            .map(|v| v[2])
+            .fold(f64::INFINITY, f64::min);
+        assert!(z_min.abs() < 1e-9, "{z_min}");
+        let lowest = ind
+            .vertices_mm
+            .iter()
+            .find(|v| v[2] < 1e-9)
+            .expect("a vertex at the first contact point");
+        assert!(lowest[0].hypot(lowest[1]) < 1e-9, "{lowest:?}");
+        for t in &ind.triangles {
+            let [a, b, c] = t.map(|i| ind.vertices_mm[i]);
+            let area2 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+            assert!(area2 > 0.0, "{t:?}");
+        }
+        // the projected lower surface covers the particle's shadow once:
+        // its area equals the projected area of the upper surface
+        let up = posed_lower_surface(&p, &(-r));
+        let area = |s: &RigidIndenter| -> f64 {
+            s.triangles
+                .iter()
+                .map(|t| {
+                    let [a, b, c] = t.map(|i| s.vertices_mm[i]);
+                    0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+                })
+                .sum()
+        };
+        assert!((area(&ind) - area(&up)).abs() < 1e-9 * area(&ind));
+    }
+
+    #[test]
+    fn tet_faces_follow_the_ccx_numbering() {
+        // S1 = 1-2-3 lacks corner 4, S2 = 1-4-2 lacks 3, S3 = 2-4-3 lacks 1, S4 = 3-4-1 lacks 2
+        assert_eq!([0, 1, 2, 3].map(tet_face_without), [3, 4, 2, 1]);
+    }
 }

@@ -618,8 +618,8 @@ impl<'a> Model<'a> {
     /// interfere, an exit carries no force), as for an asleep particle.
     ///
     /// One may also, with a [`Transit`], when h*(0) lies below `z2_limit_m`
-    /// plus the chamfer rise at the entry or exit point (a single particle,
-    /// not a sample body): no force at the event, so the force is
+    /// plus the chamfer rise at the entry or exit point (h*(0) of the
+    /// tallest member for a sample body): no force at the event, so the force is
     /// continuous across it, and the particle is evaluated over the step.
     /// An entering one is added to `transit_in`, and its entries of `f`,
     /// `lin` at the step start (state `y`) are set (rolling rate 0, the
@@ -676,7 +676,7 @@ impl<'a> Model<'a> {
                 let theta_e = s.st.theta_rad(te);
                 let [_, y_e] = self.tri.position_m(s.st.rho_m, theta_e);
                 let rise_m = self.tri.chamfer_rise_m(y_e);
-                if !(s.h0_m < z2_limit_m + rise_m) || !s.members.is_empty() {
+                if !(s.h0_m < z2_limit_m + rise_m) {
                     break;
                 }
                 self.slots[k].transit = Some(Transit {
