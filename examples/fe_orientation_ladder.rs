@@ -61,6 +61,9 @@ struct Args {
     /// Solver backend.
     #[arg(long, default_value = "dolfinx")]
     solver: String,
+    /// Kinematics of the dolfinx jobs (small, finite).
+    #[arg(long, default_value = "small")]
+    kinematics: tribo::fe::job::Kinematics,
     /// Result file.
     #[arg(
         long,
@@ -75,6 +78,9 @@ struct Args {
     /// dolfinx job stopped (or its depth limit with `--no-dolfinx`).
     #[arg(long, value_delimiter = ',')]
     ccx: Vec<String>,
+    /// Penalty factor of the CalculiX runs (K = factor·E/h_fine).
+    #[arg(long, default_value_t = 10.0)]
+    ccx_penalty: f64,
     /// Skip the dolfinx runs (CalculiX only).
     #[arg(long, default_value_t = false)]
     no_dolfinx: bool,
@@ -217,7 +223,7 @@ fn main() -> anyhow::Result<()> {
             // the pressed face is along −(pressing axis): plan with r = s
             for &level in &a.levels {
                 let label = format!("ladder o{i:02} {body_name} {class}-down {level}");
-                let plan = plan_job(
+                let mut plan = plan_job(
                     &particle,
                     &s,
                     o.h_p_m,
@@ -227,6 +233,7 @@ fn main() -> anyhow::Result<()> {
                     a.force_target,
                     label.clone(),
                 );
+                plan.input.control.kinematics = a.kinematics;
                 let m = &plan.input.mesh;
                 eprintln!(
                     "{label}: h_fine {:.4} mm, grading {}, block {:.2} mm, depth limit {:.3} mm, {} steps",
@@ -239,7 +246,10 @@ fn main() -> anyhow::Result<()> {
                 if a.plan_only {
                     continue;
                 }
-                let dir = work.join(format!("o{i:02}-{body_name}-{level}"));
+                let dir = work.join(format!(
+                    "o{i:02}-{body_name}-{level}-{}",
+                    a.kinematics.as_str()
+                ));
                 let mut ccx_depth_mm = plan.input.control.depth_max_m * 1e3;
                 if !a.no_dolfinx {
                     let out = run_job_blocking(backend.as_ref(), &plan.input, &dir)?;
@@ -252,7 +262,11 @@ fn main() -> anyhow::Result<()> {
                         ccx_depth_mm = last.0;
                     }
                     curves.push(Curve {
-                        what: format!("{level}, {} N target", a.force_target),
+                        what: format!(
+                            "{level}, {} N target, {}",
+                            a.force_target,
+                            a.kinematics.as_str()
+                        ),
                         h_fine_mm: m.h_fine_m * 1e3,
                         half_width_mm: m.half_width_m * 1e3,
                         dofs: Some(out.dofs),
@@ -269,8 +283,12 @@ fn main() -> anyhow::Result<()> {
                         "finite" => CcxKinematics::Finite,
                         o => anyhow::bail!("--ccx: unknown `{o}` (small, finite)"),
                     };
-                    let model = Indent3dModel::for_job(&plan.input, k, ccx_depth_mm);
-                    let cdir = work.join(format!("o{i:02}-{body_name}-{level}-ccx-{kin}"));
+                    let mut model = Indent3dModel::for_job(&plan.input, k, ccx_depth_mm);
+                    model.penalty_factor = a.ccx_penalty;
+                    let cdir = work.join(format!(
+                        "o{i:02}-{body_name}-{level}-ccx-{kin}-K{}",
+                        a.ccx_penalty
+                    ));
                     let indenter = posed_lower_surface(&particle, &s);
                     let r = run_3d_blocking(&plan.input, &indenter, &model, &cdir)?;
                     eprintln!(
@@ -279,7 +297,10 @@ fn main() -> anyhow::Result<()> {
                         r.completed, r.increments, r.cpu_s
                     );
                     curves.push(Curve {
-                        what: format!("CalculiX 3-D {kin} on the {level} mesh"),
+                        what: format!(
+                            "CalculiX 3-D {kin} on the {level} mesh, K = {}·E/h_fine",
+                            a.ccx_penalty
+                        ),
                         h_fine_mm: m.h_fine_m * 1e3,
                         half_width_mm: m.half_width_m * 1e3,
                         dofs: Some(3 * r.mesh.block_nodes),
