@@ -31,7 +31,9 @@ use std::path::PathBuf;
 use tribo::curves::CurveLibrary;
 use tribo::fe::backend::run_job_blocking;
 use tribo::fe::calculix::CcxKinematics;
-use tribo::fe::calculix3d::{posed_lower_surface, run_3d_blocking, Indent3dModel};
+use tribo::fe::calculix3d::{
+    height_field_surface, posed_lower_surface, run_3d_blocking, Indent3dModel,
+};
 use tribo::fe::levels::AccuracyLevel;
 use tribo::fe::manifest::Body;
 use tribo::fe::prepare::plan_job;
@@ -81,9 +83,18 @@ struct Args {
     /// Penalty factor of the CalculiX runs (K = factor·E/h_fine).
     #[arg(long, default_value_t = 10.0)]
     ccx_penalty: f64,
+    /// CalculiX indenter: `hull` (the particle's exact lower surface) or
+    /// `grid` (the P1 interpolant of the job's height field over the
+    /// footprint, the surface the decks see).
+    #[arg(long, default_value = "hull")]
+    ccx_indenter: String,
     /// Skip the dolfinx runs (CalculiX only).
     #[arg(long, default_value_t = false)]
     no_dolfinx: bool,
+    /// Depth of the CalculiX runs with `--no-dolfinx`, mm (default: the
+    /// job's depth limit).
+    #[arg(long)]
+    ccx_depth_mm: Option<f64>,
     /// Print the chosen jobs and their mesh sizes, run nothing.
     #[arg(long, default_value_t = false)]
     plan_only: bool,
@@ -250,7 +261,9 @@ fn main() -> anyhow::Result<()> {
                     "o{i:02}-{body_name}-{level}-{}",
                     a.kinematics.as_str()
                 ));
-                let mut ccx_depth_mm = plan.input.control.depth_max_m * 1e3;
+                let mut ccx_depth_mm = a
+                    .ccx_depth_mm
+                    .unwrap_or(plan.input.control.depth_max_m * 1e3);
                 if !a.no_dolfinx {
                     let out = run_job_blocking(backend.as_ref(), &plan.input, &dir)?;
                     let curve: Vec<(f64, f64)> = out
@@ -286,10 +299,17 @@ fn main() -> anyhow::Result<()> {
                     let mut model = Indent3dModel::for_job(&plan.input, k, ccx_depth_mm);
                     model.penalty_factor = a.ccx_penalty;
                     let cdir = work.join(format!(
-                        "o{i:02}-{body_name}-{level}-ccx-{kin}-K{}",
-                        a.ccx_penalty
+                        "o{i:02}-{body_name}-{level}-ccx-{kin}-K{}-{}",
+                        a.ccx_penalty, a.ccx_indenter
                     ));
-                    let indenter = posed_lower_surface(&particle, &s);
+                    let indenter = match a.ccx_indenter.as_str() {
+                        "hull" => posed_lower_surface(&particle, &s),
+                        "grid" => height_field_surface(
+                            &plan.input.height_field,
+                            model.indenter_half_width_mm,
+                        )?,
+                        o => anyhow::bail!("--ccx-indenter: unknown `{o}` (hull, grid)"),
+                    };
                     let r = run_3d_blocking(&plan.input, &indenter, &model, &cdir)?;
                     eprintln!(
                         "  ccx {kin}: {} C3D10, {} contact faces, {} wedges, completed {}, {} increments, {:.0} CPU-s",
@@ -298,8 +318,8 @@ fn main() -> anyhow::Result<()> {
                     );
                     curves.push(Curve {
                         what: format!(
-                            "CalculiX 3-D {kin} on the {level} mesh, K = {}·E/h_fine",
-                            a.ccx_penalty
+                            "CalculiX 3-D {kin} on the {level} mesh, K = {}·E/h_fine, {} indenter",
+                            a.ccx_penalty, a.ccx_indenter
                         ),
                         h_fine_mm: m.h_fine_m * 1e3,
                         half_width_mm: m.half_width_m * 1e3,

@@ -14,6 +14,7 @@ use crate::fe::calculix::{
     ccx_command, ccx_version, depth_at_time_mm, depth_schedule, plastic_table, read_total_forces,
     run_logged, time_at_depth, CalculixError, CcxKinematics,
 };
+use crate::fe::job::HeightField;
 use crate::particle::posed_frame;
 use crate::particle::Particle;
 use nalgebra::Vector3;
@@ -143,6 +144,60 @@ pub fn posed_lower_surface(p: &Particle, r_body: &Vector3<f64>) -> RigidIndenter
         out.triangles.push(tri);
     }
     out
+}
+
+/// The indenter the decks see: the P1 interpolant of the job's height
+/// field (cells split along the (0,0)–(1,1) diagonal) over |x|, |y| ≤
+/// `half_mm`, as triangles. An error when that square reaches where the
+/// field misses the particle.
+pub fn height_field_surface(
+    hf: &HeightField,
+    half_mm: f64,
+) -> Result<RigidIndenter, CalculixError> {
+    let i_of = |v_mm: f64, x0: f64, d: f64| ((v_mm * 1e-3 - x0) / d).round() as i64;
+    let (i0, i1) = (
+        i_of(-half_mm, hf.x0_m, hf.dx_m).max(0) as usize,
+        i_of(half_mm, hf.x0_m, hf.dx_m).min(hf.nx as i64 - 1) as usize,
+    );
+    let (j0, j1) = (
+        i_of(-half_mm, hf.y0_m, hf.dy_m).max(0) as usize,
+        i_of(half_mm, hf.y0_m, hf.dy_m).min(hf.ny as i64 - 1) as usize,
+    );
+    if i1 < i0 + 2 || j1 < j0 + 2 {
+        return Err(CalculixError::Invalid(format!(
+            "the indenter square of half-width {half_mm} mm covers fewer than 2 grid cells"
+        )));
+    }
+    let ni = i1 - i0 + 1;
+    let mut out = RigidIndenter {
+        vertices_mm: Vec::with_capacity(ni * (j1 - j0 + 1)),
+        triangles: Vec::new(),
+    };
+    for j in j0..=j1 {
+        for i in i0..=i1 {
+            let h = hf.height_m[j * hf.nx + i];
+            if h >= HeightField::MISS_M {
+                return Err(CalculixError::Invalid(format!(
+                    "the indenter square of half-width {half_mm} mm reaches where the height field misses the particle"
+                )));
+            }
+            out.vertices_mm.push([
+                (hf.x0_m + i as f64 * hf.dx_m) * 1e3,
+                (hf.y0_m + j as f64 * hf.dy_m) * 1e3,
+                h * 1e3,
+            ]);
+        }
+    }
+    let id = |i: usize, j: usize| (j - j0) * ni + (i - i0);
+    for j in j0..j1 {
+        for i in i0..i1 {
+            out.triangles
+                .push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            out.triangles
+                .push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    Ok(out)
 }
 
 /// Nodes (id → x, y, z) of a mesh.
