@@ -502,28 +502,70 @@ pub fn write_job(m: &AxiSphereModel, dir: &Path) -> Result<(Command, MeshStats),
     let (mesh, stats) = mesh_text(m);
     let mp = dir.join(MESH_FILE);
     crate::util::atomic_write(&mp, mesh.as_bytes()).map_err(io(&mp))?;
-    let e_mpa = m.material.e_pa() * 1e-6;
-    let mut ctx = tera::Context::new();
-    ctx.insert("label", &m.label);
-    ctx.insert(
-        "kinematics",
-        match m.kinematics {
-            CcxKinematics::Small => "small",
-            CcxKinematics::Finite => "finite",
-        },
-    );
-    ctx.insert("nlgeom", &(m.kinematics == CcxKinematics::Finite));
+    let mut ctx = deck_context(&DeckCommon {
+        label: &m.label,
+        kinematics: m.kinematics,
+        material: &m.material,
+        penalty_factor: m.penalty_factor,
+        contact_h_mm: m.h0_mm,
+        depth_max_mm: m.depth_max_mm,
+        max_increment_per_depth: m.max_increment_per_depth,
+        first_increment_mm: m.first_increment_mm,
+    });
     ctx.insert("block_mm", &m.block_mm);
     ctx.insert("element", m.element.ccx_name());
     ctx.insert("zone_mm", &m.zone_mm);
     ctx.insert("h0_mm", &m.h0_mm);
     ctx.insert("grading", &m.grading);
     ctx.insert("radius_mm", &m.radius_mm);
-    ctx.insert("penalty_factor", &m.penalty_factor);
-    ctx.insert("depth_max_mm", &m.depth_max_mm);
+    let deck = tera::Tera::one_off(DECK_TEMPLATE, &ctx, false)
+        .map_err(|e| CalculixError::Template(format!("{e:?}")))?;
+    let dp = dir.join(DECK_FILE);
+    crate::util::atomic_write(&dp, deck.as_bytes()).map_err(io(&dp))?;
+    let _ = std::fs::remove_file(dir.join("sphere.dat"));
+    Ok((ccx_command(dir, DECK_FILE), stats))
+}
+
+/// What both CalculiX decks (axisymmetric and 3-D) take alike.
+pub struct DeckCommon<'a> {
+    /// Run label.
+    pub label: &'a str,
+    /// Kinematics.
+    pub kinematics: CcxKinematics,
+    /// Block law.
+    pub material: &'a Material,
+    /// Penalty K = penalty_factor·E/`contact_h_mm`.
+    pub penalty_factor: f64,
+    /// Element size at the first contact point, mm.
+    pub contact_h_mm: f64,
+    /// Final depth, mm.
+    pub depth_max_mm: f64,
+    /// Relative increment cap ([`depth_schedule`]).
+    pub max_increment_per_depth: Option<f64>,
+    /// First depth increment, mm.
+    pub first_increment_mm: f64,
+}
+
+/// The tera context of the keys both decks share: label, kinematics,
+/// elastic constants and plastic table, penalty, depth amplitude and the
+/// increment settings of the load step.
+pub fn deck_context(c: &DeckCommon) -> tera::Context {
+    let e_mpa = c.material.e_pa() * 1e-6;
+    let mut ctx = tera::Context::new();
+    ctx.insert("label", c.label);
+    ctx.insert(
+        "kinematics",
+        match c.kinematics {
+            CcxKinematics::Small => "small",
+            CcxKinematics::Finite => "finite",
+        },
+    );
+    ctx.insert("nlgeom", &(c.kinematics == CcxKinematics::Finite));
+    ctx.insert("penalty_factor", &c.penalty_factor);
+    ctx.insert("depth_max_mm", &c.depth_max_mm);
     ctx.insert("e_mpa", &e_mpa);
-    ctx.insert("nu", &m.material.nu());
-    let table = plastic_table(&m.material);
+    ctx.insert("nu", &c.material.nu());
+    let table = plastic_table(c.material);
     ctx.insert("plastic", &!table.is_empty());
     let rows: Vec<(String, String)> = table
         .iter()
@@ -532,11 +574,11 @@ pub fn write_job(m: &AxiSphereModel, dir: &Path) -> Result<(Command, MeshStats),
     ctx.insert("plastic_table", &rows);
     ctx.insert(
         "penalty_mpa_per_mm",
-        &format!("{:.6e}", m.penalty_factor * e_mpa / m.h0_mm),
+        &format!("{:.6e}", c.penalty_factor * e_mpa / c.contact_h_mm),
     );
-    ctx.insert("c0_mm", &format!("{:.6e}", 0.1 * m.h0_mm));
+    ctx.insert("c0_mm", &format!("{:.6e}", 0.1 * c.contact_h_mm));
     ctx.insert("max_increments", &5000);
-    let (amplitude, dt_max) = m.depth_schedule();
+    let (amplitude, dt_max) = depth_schedule(c.depth_max_mm, c.max_increment_per_depth);
     let rows: Vec<(String, String)> = amplitude
         .iter()
         .map(|(t, a)| (format!("{t:.10e}"), format!("{a:.10e}")))
@@ -544,14 +586,9 @@ pub fn write_job(m: &AxiSphereModel, dir: &Path) -> Result<(Command, MeshStats),
     ctx.insert("amplitude", &rows);
     ctx.insert("dt_min", &"1e-7");
     ctx.insert("dt_max", &format!("{dt_max:.6e}"));
-    let dt0 = m.time_at_depth(m.first_increment_mm).min(dt_max);
+    let dt0 = time_at_depth(&amplitude, c.depth_max_mm, c.first_increment_mm).min(dt_max);
     ctx.insert("dt0", &format!("{dt0:.6e}"));
-    let deck = tera::Tera::one_off(DECK_TEMPLATE, &ctx, false)
-        .map_err(|e| CalculixError::Template(format!("{e:?}")))?;
-    let dp = dir.join(DECK_FILE);
-    crate::util::atomic_write(&dp, deck.as_bytes()).map_err(io(&dp))?;
-    let _ = std::fs::remove_file(dir.join("sphere.dat"));
-    Ok((ccx_command(dir, DECK_FILE), stats))
+    ctx
 }
 
 /// The ccx command for the deck `deck_file` in `dir` (one equation-solver
@@ -630,13 +667,14 @@ pub fn force_at(curve: &[(f64, f64)], d_mm: f64) -> Option<f64> {
     Some((w[0].1.ln() + t * (w[1].1.ln() - w[0].1.ln())).exp())
 }
 
-/// Result of one CalculiX run.
+/// Result of one CalculiX run of a model `M` with mesh statistics `S`
+/// (by default the axisymmetric sphere).
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct CcxRun {
+pub struct CcxRun<M = AxiSphereModel, S = MeshStats> {
     /// The model.
-    pub model: AxiSphereModel,
+    pub model: M,
     /// Mesh statistics.
-    pub mesh: MeshStats,
+    pub mesh: S,
     /// (depth mm, force N) at the printed depths reached.
     pub curve: Vec<(f64, f64)>,
     /// True when the final depth was reached.

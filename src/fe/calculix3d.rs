@@ -11,8 +11,8 @@
 use crate::fe::backend::dolfinx::Dolfinx;
 use crate::fe::backend::JobInput;
 use crate::fe::calculix::{
-    ccx_command, ccx_version, depth_at_time_mm, depth_schedule, plastic_table, read_total_forces,
-    run_logged, time_at_depth, CalculixError, CcxKinematics,
+    ccx_command, ccx_version, deck_context, depth_at_time_mm, depth_schedule, read_total_forces,
+    run_logged, CalculixError, CcxKinematics, CcxRun, DeckCommon, RAMP_START_MM,
 };
 use crate::fe::job::HeightField;
 use crate::particle::posed_frame;
@@ -78,26 +78,8 @@ pub struct Mesh3dStats {
     pub indenter_elements: usize,
 }
 
-/// Result of one 3-D run.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Ccx3dRun {
-    /// The settings.
-    pub model: Indent3dModel,
-    /// Mesh sizes.
-    pub mesh: Mesh3dStats,
-    /// (depth mm, force N) at every increment.
-    pub curve: Vec<(f64, f64)>,
-    /// True when the final depth was reached.
-    pub completed: bool,
-    /// Increments ccx took (converged and cut).
-    pub increments: usize,
-    /// CPU seconds of gmsh and ccx.
-    pub cpu_s: f64,
-    /// Wall seconds of ccx.
-    pub wall_s: f64,
-    /// ccx version line.
-    pub ccx_version: String,
-}
+/// Result of one 3-D run (`cpu_s` includes gmsh's meshing).
+pub type Ccx3dRun = CcxRun<Indent3dModel, Mesh3dStats>;
 
 /// The rigid indenter of a 3-D run: the particle's lower surface in the
 /// job's frame (lowest point at the origin, z the height above it), mm.
@@ -440,46 +422,17 @@ pub fn write_job_3d(
     let (mesh, stats) = mesh_3d_text(&nodes, &tets, indenter, m.indenter_half_width_mm)?;
     let mp = dir.join("mesh.inp");
     crate::util::atomic_write(&mp, mesh.as_bytes()).map_err(io(&mp))?;
-    let material = &job.material;
-    let e_mpa = material.e_pa() * 1e-6;
-    let h_fine_mm = job.mesh.h_fine_m * 1e3;
-    let (amplitude, dt_max) = depth_schedule(m.depth_max_mm, Some(m.max_increment_per_depth));
-    let mut ctx = tera::Context::new();
-    ctx.insert("label", &m.label);
-    ctx.insert("kinematics", &format!("{:?}", m.kinematics).to_lowercase());
-    ctx.insert("nlgeom", &(m.kinematics == CcxKinematics::Finite));
+    let mut ctx = deck_context(&DeckCommon {
+        label: &m.label,
+        kinematics: m.kinematics,
+        material: &job.material,
+        penalty_factor: m.penalty_factor,
+        contact_h_mm: job.mesh.h_fine_m * 1e3,
+        depth_max_mm: m.depth_max_mm,
+        max_increment_per_depth: Some(m.max_increment_per_depth),
+        first_increment_mm: 0.2 * RAMP_START_MM,
+    });
     ctx.insert("indenter_half_width_mm", &m.indenter_half_width_mm);
-    ctx.insert("penalty_factor", &m.penalty_factor);
-    ctx.insert("depth_max_mm", &m.depth_max_mm);
-    ctx.insert("e_mpa", &e_mpa);
-    ctx.insert("nu", &material.nu());
-    let table = plastic_table(material);
-    ctx.insert("plastic", &!table.is_empty());
-    let rows: Vec<(String, String)> = table
-        .iter()
-        .map(|(s, e)| (format!("{s:.8e}"), format!("{e:.8e}")))
-        .collect();
-    ctx.insert("plastic_table", &rows);
-    ctx.insert(
-        "penalty_mpa_per_mm",
-        &format!("{:.6e}", m.penalty_factor * e_mpa / h_fine_mm),
-    );
-    ctx.insert("c0_mm", &format!("{:.6e}", 0.1 * h_fine_mm));
-    let amp: Vec<(String, String)> = amplitude
-        .iter()
-        .map(|(t, a)| (format!("{t:.10e}"), format!("{a:.10e}")))
-        .collect();
-    ctx.insert("amplitude", &amp);
-    ctx.insert("max_increments", &5000);
-    ctx.insert("dt_min", &"1e-7");
-    ctx.insert("dt_max", &format!("{dt_max:.6e}"));
-    let dt0 = time_at_depth(
-        &amplitude,
-        m.depth_max_mm,
-        0.2 * super::calculix::RAMP_START_MM,
-    )
-    .min(dt_max);
-    ctx.insert("dt0", &format!("{dt0:.6e}"));
     let deck = tera::Tera::one_off(DECK_3D_TEMPLATE, &ctx, false)
         .map_err(|e| CalculixError::Template(format!("{e:?}")))?;
     let dp = dir.join(DECK_3D_FILE);
@@ -560,6 +513,63 @@ mod tests {
                 .sum()
         };
         assert!((area(&ind) - area(&up)).abs() < 1e-9 * area(&ind));
+    }
+
+    #[test]
+    fn mesh_has_the_top_face_as_contact_surface_and_one_wedge_per_triangle() {
+        // one C3D10: corners (0,0,0), (1,0,0), (0,1,0), (0,0,-1), mid-sides after
+        let c = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, -1.0],
+        ];
+        let mid = |a: usize, b: usize| [0, 1, 2].map(|k| 0.5 * (c[a][k] + c[b][k]));
+        let pts = [
+            c[0],
+            c[1],
+            c[2],
+            c[3],
+            mid(0, 1),
+            mid(1, 2),
+            mid(2, 0),
+            mid(0, 3),
+            mid(1, 3),
+            mid(2, 3),
+        ];
+        let nodes: NodeMap = pts.iter().enumerate().map(|(i, p)| (i + 1, *p)).collect();
+        let tets = [[7, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10]];
+        let ind = RigidIndenter {
+            vertices_mm: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.5], [0.0, 1.0, 0.5]],
+            triangles: vec![[0, 1, 2]],
+        };
+        let (t, st) = mesh_3d_text(&nodes, &tets, &ind, 2.0).unwrap();
+        assert_eq!(
+            (st.contact_faces, st.indenter_elements, st.block_nodes),
+            (1, 1, 10)
+        );
+        let sect = |name: &str| {
+            t.split(name)
+                .nth(1)
+                .unwrap()
+                .split('*')
+                .next()
+                .unwrap()
+                .trim()
+                .to_string()
+        };
+        assert_eq!(sect("*SURFACE, NAME=SBLOCKTOP, TYPE=ELEMENT"), "7, S1");
+        assert_eq!(sect("*SURFACE, NAME=SINDENTER, TYPE=ELEMENT"), "8, S1");
+        assert_eq!(sect("*NSET, NSET=NBASE"), "4");
+        // wedge: bottom nodes 11, 13, 15, their copies 12, 14, 16 above
+        assert_eq!(
+            sect("*ELEMENT, TYPE=C3D6, ELSET=EINDENTER"),
+            "8, 11, 13, 15, 12, 14, 16"
+        );
+        // a square that holds no top face is refused
+        let off = RigidIndenter { ..ind };
+        let e = mesh_3d_text(&nodes, &tets, &off, 0.1).unwrap_err();
+        assert!(e.to_string().contains("no block face"), "{e}");
     }
 
     #[test]
