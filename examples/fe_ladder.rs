@@ -150,11 +150,7 @@ fn main() -> anyhow::Result<()> {
             let t0 = Instant::now();
             let out: JobOutput = run_job_blocking(ff.as_ref(), &job, &dir)?;
             let wall = t0.elapsed().as_secs_f64();
-            let curve: Vec<(f64, f64)> = out
-                .steps
-                .iter()
-                .map(|s| (s.depth_m * 1e3, s.force_n))
-                .collect();
+            let curve: Vec<(f64, f64)> = out.curve_mm();
             let f_fit: Vec<Option<f64>> = PROBE_DEPTHS_MM
                 .iter()
                 .map(|&d| log_cubic_fit_force(&curve, d))

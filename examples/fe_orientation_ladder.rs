@@ -266,11 +266,7 @@ fn main() -> anyhow::Result<()> {
                     .unwrap_or(plan.input.control.depth_max_m * 1e3);
                 if !a.no_dolfinx {
                     let out = run_job_blocking(backend.as_ref(), &plan.input, &dir)?;
-                    let curve: Vec<(f64, f64)> = out
-                        .steps
-                        .iter()
-                        .map(|s| (s.depth_m * 1e3, s.force_n))
-                        .collect();
+                    let curve: Vec<(f64, f64)> = out.curve_mm();
                     if let Some(last) = curve.last() {
                         ccx_depth_mm = last.0;
                     }

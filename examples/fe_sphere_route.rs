@@ -227,11 +227,7 @@ fn main() -> anyhow::Result<()> {
                 plan.input.control.kinematics = kinematics;
                 let dir = work.join(format!("{level}-{name}-{}", kinematics.as_str()));
                 let out = run_job_blocking(backend.as_ref(), &plan.input, &dir)?;
-                let curve: Vec<(f64, f64)> = out
-                    .steps
-                    .iter()
-                    .map(|s| (s.depth_m * 1e3, s.force_n))
-                    .collect();
+                let curve: Vec<(f64, f64)> = out.curve_mm();
                 let force = ref_force
                     .iter()
                     .map(|&(d, fr)| {

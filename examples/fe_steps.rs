@@ -118,11 +118,7 @@ fn main() -> anyhow::Result<()> {
                 newton_its: out.steps.iter().map(|s| s.newton_its).sum(),
                 cutbacks: out.steps.iter().map(|s| s.cutbacks).sum(),
                 cpu_s: out.solver_cpu_s,
-                curve: out
-                    .steps
-                    .iter()
-                    .map(|s| (s.depth_m * 1e3, s.force_n))
-                    .collect(),
+                curve: out.curve_mm(),
                 worst_err: None,
                 err_at_common_depth: None,
             });

@@ -165,6 +165,16 @@ pub struct JobOutput {
     pub timings: serde_json::Value,
 }
 
+impl JobOutput {
+    /// The force–depth curve of the converged steps: (depth mm, force N).
+    pub fn curve_mm(&self) -> Vec<(f64, f64)> {
+        self.steps
+            .iter()
+            .map(|s| (s.depth_m * 1e3, s.force_n))
+            .collect()
+    }
+}
+
 /// A solver backend (docs/model.md §4): writes a job's files and reads its results.
 /// Implementations must be cheap to construct and must not run the solver
 /// inside [`Backend::write_job`].
