@@ -25,7 +25,7 @@ use std::path::PathBuf;
 use tribo::fe::job::Material;
 use tribo::fe::reference::{
     depth_at_force_mm, force_at_depth, geometric_depths_mm, graded_depths_mm, run_axisym,
-    AxisymCurve, AxisymMesh, AxisymRun,
+    AxisymCurve, AxisymIndenter, AxisymMesh, AxisymRun,
 };
 
 #[derive(Parser)]
@@ -211,7 +211,7 @@ fn main() -> anyhow::Result<()> {
             };
             let run = AxisymRun {
                 material,
-                sphere_radius_mm: R_MM,
+                indenter: AxisymIndenter::Sphere { radius_mm: R_MM },
                 mesh: AxisymMesh::level(level, RC_MM),
                 depths_mm,
                 penalty_factor: PENALTY_FACTOR,

@@ -341,6 +341,30 @@ pub fn plan_job(
     force_target_n: f64,
     label: String,
 ) -> PlannedJob {
+    plan_job_for_surface(
+        |half, n| crate::particle::lower_surface_height_field(particle, r_body, half, n),
+        h_p_m,
+        h_max_m,
+        body,
+        accuracy,
+        force_target_n,
+        label,
+    )
+}
+
+/// [`plan_job`] for any rigid lower surface: `surface(half_m, n)` samples
+/// it on an `n × n` grid over `[-half_m, half_m]²`, lowest point at the
+/// origin (a particle's face, or an analytic indenter such as
+/// [`crate::fe::sphere::cone_height_field`]), with the same sizing rules.
+pub fn plan_job_for_surface(
+    surface: impl Fn(f64, usize) -> HeightField,
+    h_p_m: f64,
+    h_max_m: f64,
+    body: Body,
+    accuracy: AccuracyLevel,
+    force_target_n: f64,
+    label: String,
+) -> PlannedJob {
     let material: Material = body.material();
     let a = levels::expected_contact_radius_m(&material, force_target_n, ShapeHint::Unknown);
     // levels' mesh spec does not depend on the depth limit: get h_fine first.
@@ -348,10 +372,7 @@ pub fn plan_job(
     let spacing = mesh0.h_fine_m / HEIGHTFIELD_POINTS_PER_H_FINE;
     let field = |half: f64| {
         let n = heightfield_points(half, spacing);
-        (
-            crate::particle::lower_surface_height_field(particle, r_body, half, n),
-            n,
-        )
+        (surface(half, n), n)
     };
     // Pass 1 over the particle's whole cross-section: depth limit.
     // (the lowest point may lie at the rim: cover one diameter around it).

@@ -95,13 +95,29 @@ impl AxisymMesh {
     }
 }
 
-/// One reference run: material, sphere radius, mesh and depths.
+/// The rigid axisymmetric indenter of a reference run.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum AxisymIndenter {
+    /// Sphere of radius `radius_mm`: H(r) = R − √(R² − r²).
+    Sphere {
+        /// Radius, mm.
+        radius_mm: f64,
+    },
+    /// Sharp cone H(r) = slope·r, tip on the axis (half-angle atan(1/slope)).
+    Cone {
+        /// Rise per unit radius (dimensionless, > 0).
+        slope: f64,
+    },
+}
+
+/// One reference run: material, indenter, mesh and depths.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AxisymRun {
     /// Block material (elastic, perfectly plastic or Johnson–Cook).
     pub material: Material,
-    /// Sphere radius, mm.
-    pub sphere_radius_mm: f64,
+    /// The rigid indenter.
+    pub indenter: AxisymIndenter,
     /// Mesh.
     pub mesh: AxisymMesh,
     /// Increasing depths, mm: one load step each (halved on failure).
@@ -206,10 +222,21 @@ pub fn run_axisym(run: &AxisymRun, dir: &Path) -> Result<AxisymCurve, ReferenceE
             "depths must be a non-empty increasing list".into(),
         ));
     }
-    if m.rc_mm >= run.sphere_radius_mm || m.rc_mm >= m.radius_mm {
+    let (radius_mm, cone_slope) = match run.indenter {
+        AxisymIndenter::Sphere { radius_mm } => (radius_mm, 0.0),
+        AxisymIndenter::Cone { slope } if slope > 0.0 && slope.is_finite() => {
+            (f64::INFINITY, slope)
+        }
+        AxisymIndenter::Cone { slope } => {
+            return Err(ReferenceError::BadInput(format!(
+                "cone slope {slope} must be positive and finite"
+            )))
+        }
+    };
+    if m.rc_mm >= radius_mm || m.rc_mm >= m.radius_mm {
         return Err(ReferenceError::BadInput(format!(
-            "fine segment rc = {} mm must be inside the sphere (R = {} mm) and the block",
-            m.rc_mm, run.sphere_radius_mm
+            "fine segment rc = {} mm must be inside the sphere (R = {radius_mm} mm) and the block (radius {} mm)",
+            m.rc_mm, m.radius_mm
         )));
     }
     std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
@@ -255,7 +282,8 @@ pub fn run_axisym(run: &AxisymRun, dir: &Path) -> Result<AxisymCurve, ReferenceE
         ])
         .env("FF_LOADPATH", "/usr/lib/freefem++");
     for (name, v) in [
-        ("-R", run.sphere_radius_mm),
+        ("-R", if cone_slope > 0.0 { 1.0 } else { radius_mm }),
+        ("-cone", cone_slope),
         ("-E", run.material.e_pa() * 1e-6),
         ("-nu", run.material.nu()),
         ("-sig0", sig0),

@@ -1,6 +1,7 @@
 //! Analytic reference indenters and references for the FE backends
 //! (docs/model.md §1.2): the rigid sphere's height field with Hertz's elastic and
-//! Tabor's fully plastic limits, and a flat square punch.
+//! Tabor's fully plastic limits, the sharp cone with Sneddon's elastic
+//! limit, and a flat square punch.
 
 use crate::fe::job::HeightField;
 
@@ -24,6 +25,19 @@ pub fn sphere_height_field(radius_m: f64, half_width_m: f64, n: usize) -> Height
     grid_field(half_width_m, n, |x, y| {
         sphere_height_m(radius_m, (x * x + y * y).sqrt())
     })
+}
+
+/// Samples a rigid sharp cone H = `slope`·ρ (tip at the origin, half-angle
+/// atan(1/`slope`)) on an `n × n` grid over `[-half_width_m, half_width_m]²`.
+/// With the tip on a grid node (odd `n`) the P1 interpolant is exact at the tip.
+pub fn cone_height_field(slope: f64, half_width_m: f64, n: usize) -> HeightField {
+    grid_field(half_width_m, n, |x, y| slope * (x * x + y * y).sqrt())
+}
+
+/// Sneddon's force of a rigid cone H = `slope`·ρ pressed `depth_m` into an
+/// elastic half-space: F = 2·E*·d²/(π·slope), N (E* = E/(1 − ν²)).
+pub fn sneddon_cone_force_n(e_pa: f64, nu: f64, slope: f64, depth_m: f64) -> f64 {
+    2.0 * contact_modulus_pa(e_pa, nu) * depth_m * depth_m / (std::f64::consts::PI * slope)
 }
 
 /// A rigid flat square punch of half-side `half_side_m` with vertical
