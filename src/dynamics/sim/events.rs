@@ -132,7 +132,7 @@ impl Model<'_> {
                 work,
                 y1,
                 err,
-                |tt, yy, dd| self.rhs(tt, yy, dd, None),
+                |tt, yy, dd| self.stage_rhs(tt, yy, dd),
             );
             self.state_idx = idx;
             let z_low = || {

@@ -508,6 +508,7 @@ pub fn simulate_mixture(
         transit_in: Vec::new(),
         in_step_block_t_s: f64::INFINITY,
         last_z_low_m: f64::NEG_INFINITY,
+        stage: model::StageTerms::new(cfg.event_steps == EventSteps::InStep),
         pending: Vec::with_capacity(n),
         c: Counters {
             min_step_s: f64::INFINITY,
@@ -1199,6 +1200,57 @@ mod tests {
         let (v, s) = (0.013, 0.08);
         let d = (load_weight_eq2(v + 1e-7, s).0 - load_weight_eq2(v - 1e-7, s).0) / 2e-7;
         assert!((d - load_weight_eq2(v, s).1).abs() < 1e-6);
+    }
+
+    /// A retake with flips inside the step reuses the second-stage terms
+    /// of the particles without a flip (`model::StageTerms`): the run is
+    /// the one with every stage evaluated in full, number for number, with
+    /// fewer particle force evaluations.
+    #[test]
+    fn kept_stage_terms_reproduce_full_stages_bit_for_bit() {
+        let lib = crate::curves::analytic::ellipsoid_library(
+            0.35e-3,
+            0.53e-3,
+            0.82e-3,
+            &crate::curves::analytic::default_force_grid_n(),
+        )
+        .unwrap();
+        let table = CurveTable::new(&lib, "analytic ellipsoid").unwrap();
+        let mut cfg = SimConfig {
+            n_particles: 200,
+            travel_m: 0.03,
+            h0_initial_m: 1.2e-3,
+            event_steps: EventSteps::InStep,
+            ..Default::default()
+        };
+        cfg.effects.particle_histories = false;
+        let kept = simulate(&cfg, &table).unwrap();
+        model::FULL_STAGES.with(|f| f.set(true));
+        let full = simulate(&cfg, &table);
+        model::FULL_STAGES.with(|f| f.set(false));
+        let full = full.unwrap();
+        let (a, b) = (&kept.counters, &full.counters);
+        assert!(a.flips_in_step > 100, "{a:?}");
+        assert!(
+            a.particle_force_evaluations < b.particle_force_evaluations,
+            "{} vs {}",
+            a.particle_force_evaluations,
+            b.particle_force_evaluations
+        );
+        let cost_free = |c: &Counters| Counters {
+            particle_force_evaluations: 0,
+            grain_force_evaluations: 0,
+            loaded_force_evaluations: 0,
+            extrapolated_evaluations: 0,
+            ..c.clone()
+        };
+        assert_eq!(cost_free(a), cost_free(b));
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let (ta, tb) = (&kept.timeseries, &full.timeseries);
+        assert_eq!(bits(&ta.h0_m), bits(&tb.h0_m));
+        assert_eq!(bits(&ta.fn_n), bits(&tb.fn_n));
+        assert_eq!(bits(&ta.impulse_n_s), bits(&tb.impulse_n_s));
+        assert_eq!(ta.n_loaded, tb.n_loaded);
     }
 
     #[test]

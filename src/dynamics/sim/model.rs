@@ -362,7 +362,62 @@ pub(super) struct Model<'a> {
     pub(super) last_z_low_m: f64,
     /// The particles with a pending flip in the step being taken.
     pub(super) pending: Vec<usize>,
+    /// The terms of the last trial step's second stage (`EventSteps::InStep`).
+    pub(super) stage: StageTerms,
     pub(super) c: Counters,
+}
+
+/// The per-particle terms of the last trial step's second-stage
+/// right-hand side, kept with `EventSteps::InStep`. A retake of the step
+/// with flips inside it (`retake_in_step`) starts from the same state, f
+/// and Jacobian, so its second stage lies at the same point (t, z2, ż2):
+/// there only the particles with a pending flip change their force, and
+/// the other particles' terms are taken from here instead of evaluating
+/// them again. The sums are formed in the same order from the same terms,
+/// so the stage is the one a full evaluation gives, number for number.
+#[derive(Debug, Default)]
+pub(super) struct StageTerms {
+    /// Whether the terms are kept (`EventSteps::InStep`).
+    keep: bool,
+    /// The bits of (t, z2, ż2) of the kept stage.
+    key: Option<[u64; 3]>,
+    /// Per evaluated particle, in evaluation order: the particle, the bits
+    /// of its rolling-angle argument and its terms (None: it had a pending
+    /// flip, whose force is not reused).
+    terms: Vec<(usize, u64, Option<StageTerm>)>,
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests: evaluate every second stage in full (no terms kept), to
+    /// compare with the reuse of [`StageTerms`].
+    pub(super) static FULL_STAGES: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+impl StageTerms {
+    /// No terms yet; `keep`: whether they are kept (tests may switch it off,
+    /// `FULL_STAGES`).
+    pub(super) fn new(keep: bool) -> Self {
+        #[cfg(test)]
+        let keep = keep && !FULL_STAGES.with(|f| f.get());
+        StageTerms {
+            keep,
+            ..Default::default()
+        }
+    }
+}
+
+/// One particle's terms of the right-hand side (see [`StageTerms`]).
+#[derive(Debug, Clone, Copy)]
+struct StageTerm {
+    /// Weighted normal force q·F_load, N.
+    f_n: f64,
+    /// q·dF/dh, N/m.
+    df_dz: f64,
+    /// F·dq/dż2, N·s/m.
+    df_dv: f64,
+    /// dΦ/dt, rad/s.
+    phi_dot: f64,
 }
 
 impl<'a> Model<'a> {
@@ -888,13 +943,43 @@ impl<'a> Model<'a> {
         t: f64,
         y: &[f64],
         dy: &mut [f64],
+        lin: Option<&mut Linearisation>,
+    ) {
+        self.rhs_terms(t, y, dy, lin, false);
+    }
+
+    /// [`Self::rhs`] at the second stage of a trial step: with
+    /// `EventSteps::InStep` the terms are kept, and while flips are pending
+    /// the kept terms of the particles without one are reused at the same
+    /// (t, z2, ż2, Φ_k).
+    pub(super) fn stage_rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
+        self.rhs_terms(t, y, dy, None, self.stage.keep);
+    }
+
+    fn rhs_terms(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        dy: &mut [f64],
         mut lin: Option<&mut Linearisation>,
+        keep: bool,
     ) {
         self.c.rhs_evaluations += 1;
         let (z2, v) = (y[0], y[1]);
         let (mut f_n, mut a, mut b) = (0.0, 0.0, 0.0);
         let n_active = self.awake.len();
         let n_held = self.held.len();
+        let key = [t.to_bits(), z2.to_bits(), v.to_bits()];
+        let reuse = keep && !self.pending.is_empty() && self.stage.key == Some(key);
+        let old = if reuse {
+            std::mem::take(&mut self.stage.terms)
+        } else {
+            Vec::new()
+        };
+        if keep {
+            self.stage.key = Some(key);
+            self.stage.terms.clear();
+        }
         for i in 0..n_active + n_held + self.transit_in.len() {
             // Held particles carry load too (module docs, "inlet hold").
             let k = if i < n_active {
@@ -904,14 +989,41 @@ impl<'a> Model<'a> {
             } else {
                 self.transit_in[i - n_active - n_held]
             };
-            let p = self.particle_force(k, t, z2, v, y[3 + k]);
-            self.c.particle_force_evaluations += 1;
-            self.c.grain_force_evaluations += u64::from(p.grains_evaluated);
-            if p.f_load_n > 0.0 {
-                self.c.loaded_force_evaluations += 1;
-            }
-            if p.extrapolated {
-                self.c.extrapolated_evaluations += 1;
+            let phi_bits = y[3 + k].to_bits();
+            let pending = self.slots[k].pending.is_some();
+            let kept = match old.get(i) {
+                Some(&(kk, pb, Some(term))) if kk == k && pb == phi_bits && !pending => Some(term),
+                _ => None,
+            };
+            let p = match kept {
+                Some(term) => PForce {
+                    f_n: term.f_n,
+                    df_dz: term.df_dz,
+                    df_dv: term.df_dv,
+                    phi_dot: term.phi_dot,
+                    ..Default::default()
+                },
+                None => {
+                    let p = self.particle_force(k, t, z2, v, y[3 + k]);
+                    self.c.particle_force_evaluations += 1;
+                    self.c.grain_force_evaluations += u64::from(p.grains_evaluated);
+                    if p.f_load_n > 0.0 {
+                        self.c.loaded_force_evaluations += 1;
+                    }
+                    if p.extrapolated {
+                        self.c.extrapolated_evaluations += 1;
+                    }
+                    p
+                }
+            };
+            if keep {
+                let term = (!pending).then_some(StageTerm {
+                    f_n: p.f_n,
+                    df_dz: p.df_dz,
+                    df_dv: p.df_dv,
+                    phi_dot: p.phi_dot,
+                });
+                self.stage.terms.push((k, phi_bits, term));
             }
             f_n += p.f_n;
             a += p.df_dz;
