@@ -4,17 +4,15 @@
 //! step at every flip. Both integrate the same model, so they converge to
 //! the same trajectory as the tolerance tightens, and their statistics agree.
 
-use tribo::curves::{analytic, eval::CurveTable, CurveLibrary};
+mod convergence_common;
+
+use convergence_common::{ellipsoid, max_abs_diff, mean, Study};
+use tribo::curves::eval::CurveTable;
 use tribo::dynamics::{
     simulate, simulate_mixture, simulate_with, EventSteps, InitialParticle, ParticleKind,
     SimConfig, SimResult,
 };
 use tribo::particle::size::SizeDistribution;
-
-fn ellipsoid() -> CurveLibrary {
-    analytic::ellipsoid_library(1.06e-3, 1.6e-3, 2.45e-3, &analytic::default_force_grid_n())
-        .unwrap()
-}
 
 fn rot(a: f64, b: f64, g: f64) -> [[f64; 3]; 3] {
     let m = tribo::dynamics::particles::rot_z(g) * tribo::orient::rotation_star(a, b);
@@ -67,36 +65,25 @@ fn five(t: &CurveTable, rtol: f64, events: EventSteps) -> SimResult {
     simulate_with(&five_config(init.len(), rtol, events), t, &init).unwrap()
 }
 
-fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
-}
-
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len() as f64
-}
-
 #[test]
 fn in_step_converges_to_the_exact_scheme_as_the_tolerance_tightens() {
     let lib = ellipsoid();
     let t = CurveTable::new(&lib, "analytic").unwrap();
-    let reference = five(&t, 1e-9, EventSteps::Exact);
-    let c = &reference.counters;
+    let study = Study::new(
+        |rtol, events| five(&t, rtol, events),
+        &[1e-4, 1e-5, 1e-6, 1e-7],
+    );
+    let c = &study.reference.counters;
     assert!(
         c.contact_onsets >= 5 && c.contact_releases >= 1,
         "the horizon has flips: {c:?}"
     );
     assert_eq!(c.flips_in_step, 0, "exact mode ends a step at every flip");
     let mut errs = Vec::new();
-    for rtol in [1e-4, 1e-5, 1e-6, 1e-7] {
-        let r = five(&t, rtol, EventSteps::InStep);
+    for p in &study.points {
+        let (rtol, r, e_h, e_f) = (p.rtol, &p.run, p.max_dh0_m, p.max_dfn_n);
         let x = five(&t, rtol, EventSteps::Exact);
-        let (ts, tr, tx) = (&r.timeseries, &reference.timeseries, &x.timeseries);
-        let e_h = max_abs_diff(&ts.h0_m, &tr.h0_m);
-        let e_f = max_abs_diff(&ts.fn_n, &tr.fn_n);
+        let (ts, tx) = (&r.timeseries, &x.timeseries);
         let d_h = max_abs_diff(&ts.h0_m, &tx.h0_m);
         let d_mean_h = (mean(&ts.h0_m) - mean(&tx.h0_m)).abs();
         let d_mean_f = (mean(&ts.fn_n) - mean(&tx.fn_n)).abs();
@@ -113,18 +100,11 @@ fn in_step_converges_to_the_exact_scheme_as_the_tolerance_tightens() {
             r.counters.flips_in_step > 0,
             "rtol {rtol:e}: no flip in a step"
         );
-        errs.push((e_h, d_mean_h, d_mean_f, r.counters, x.counters));
+        errs.push((e_h, d_mean_h, d_mean_f, r.counters.clone(), x.counters));
     }
     // Pointwise convergence of h0(t) to the tight reference, by at least a
     // factor 2 per decade of rtol, down to 10 nm at rtol 1e-7.
-    for w in errs.windows(2) {
-        assert!(
-            w[1].0 < 0.5 * w[0].0,
-            "{:?}",
-            errs.iter().map(|e| e.0).collect::<Vec<_>>()
-        );
-    }
-    assert!(errs[3].0 < 1e-8, "{:e}", errs[3].0);
+    study.assert_converges(1e-8);
     // The two modes at the same tolerance: the gap in mean h0 and mean F_N
     // within a tolerance that shrinks with rtol (10·rtol·1 mm, 10·rtol·F_g),
     // and the same contact counts once the steps resolve every flip.
@@ -449,15 +429,12 @@ fn entries_and_exits_under_the_chamfers_inside_the_step_converge_to_the_exact_sc
     let lib = ellipsoid();
     let t = CurveTable::new(&lib, "analytic").unwrap();
     let run = |rtol, events| five_with(&t, rtol, events, &MEDIUM, 1.1);
-    let reference = run(1e-9, EventSteps::Exact);
-    let cr = &reference.counters;
+    let study = Study::new(run, &[1e-5, 1e-6, 1e-7]);
+    let cr = &study.reference.counters;
     assert_eq!((cr.positional_in_step, cr.positional_transits), (0, 0));
-    let mut errs = Vec::new();
-    for rtol in [1e-5, 1e-6, 1e-7] {
-        let r = run(rtol, EventSteps::InStep);
-        let c = &r.counters;
-        let e_h = max_abs_diff(&r.timeseries.h0_m, &reference.timeseries.h0_m);
-        let d_mean_f = (mean(&r.timeseries.fn_n) - mean(&reference.timeseries.fn_n)).abs();
+    for p in &study.points {
+        let (rtol, c) = (p.rtol, &p.run.counters);
+        let (e_h, d_mean_f) = (p.max_dh0_m, p.d_mean_fn_n);
         println!(
             "rtol {rtol:e}: max |Δh0| {e_h:.3e} m, |Δ mean F_N| {d_mean_f:.3e} N against the \
              reference; entries {}, exits {}, inside a step {} (evaluated across {}), \
@@ -479,11 +456,11 @@ fn entries_and_exits_under_the_chamfers_inside_the_step_converge_to_the_exact_sc
         // An entry and an exit under a chamfer fall inside a step with
         // the grain evaluated across them.
         assert!(c.positional_transits >= 2, "rtol {rtol:e}: {c:?}");
-        errs.push((e_h, d_mean_f));
     }
-    for w in errs.windows(2) {
-        assert!(w[1].0 < 0.5 * w[0].0, "{errs:?}");
-    }
-    assert!(errs[2].0 < 1e-8, "{errs:?}");
-    assert!(errs[2].1 < 1e-5 * 100.0, "{errs:?}");
+    study.assert_converges(1e-8);
+    let d_mean_f = study.points[2].d_mean_fn_n;
+    assert!(
+        d_mean_f < 1e-5 * 100.0,
+        "|Δ mean F_N| {d_mean_f:e} N at rtol 1e-7"
+    );
 }

@@ -9,18 +9,16 @@
 //! (`dynamics::sim::sample`), where the grouped code path can be forced at
 //! k = 1.
 
+mod convergence_common;
+
+use convergence_common::{ellipsoid, Study};
 use nalgebra::Point3;
 use std::collections::{BTreeMap, BTreeSet};
-use tribo::curves::{analytic, eval::CurveTable, CurveLibrary};
+use tribo::curves::eval::CurveTable;
 use tribo::dynamics::sim::ParticleSample;
 use tribo::dynamics::{output::tracks, simulate, EventSteps, SimConfig, SimResult};
 use tribo::scene::Scene;
 use tribo::topography::{stamp_tracks, TopographyConfig};
-
-fn ellipsoid() -> CurveLibrary {
-    analytic::ellipsoid_library(1.06e-3, 1.6e-3, 2.45e-3, &analytic::default_force_grid_n())
-        .unwrap()
-}
 
 /// Hull vertices of the library's ellipsoid (semi-axes 1.06, 1.6, 2.45 mm
 /// along the body x, y, z), m.
@@ -190,33 +188,24 @@ fn bodies(t: &CurveTable, rtol: f64, event_steps: EventSteps) -> SimResult {
     simulate(&cfg, t).unwrap()
 }
 
-fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
-}
-
 #[test]
 fn body_flips_inside_the_step_converge_to_the_exact_scheme_as_rtol_tightens() {
     let lib = ellipsoid();
     let t = CurveTable::new(&lib, "analytic").unwrap();
-    let reference = bodies(&t, 1e-9, EventSteps::Exact);
-    let c = &reference.counters;
+    let study = Study::new(
+        |rtol, events| bodies(&t, rtol, events),
+        &[1e-4, 1e-5, 1e-6, 1e-7],
+    );
+    let c = &study.reference.counters;
     assert!(
         c.contact_onsets >= 5 && c.contact_releases >= 1,
         "the horizon has flips: {c:?}"
     );
     assert_eq!(c.flips_in_step, 0, "exact mode ends a step at every flip");
-    let mut errs = Vec::new();
-    for rtol in [1e-4, 1e-5, 1e-6, 1e-7] {
-        let r = bodies(&t, rtol, EventSteps::InStep);
+    for p in &study.points {
+        let (rtol, e_h, e_f) = (p.rtol, p.max_dh0_m, p.max_dfn_n);
         let x = bodies(&t, rtol, EventSteps::Exact);
-        let (ts, tr) = (&r.timeseries, &reference.timeseries);
-        let e_h = max_abs_diff(&ts.h0_m, &tr.h0_m);
-        let e_f = max_abs_diff(&ts.fn_n, &tr.fn_n);
-        let rc = &r.counters;
+        let rc = &p.run.counters;
         let flips = rc.contact_onsets + rc.contact_releases;
         println!(
             "rtol {rtol:e}: in_step vs reference max |Δh0| {e_h:.3e} m, max |ΔF_N| {e_f:.3e} N; \
@@ -232,14 +221,10 @@ fn body_flips_inside_the_step_converge_to_the_exact_scheme_as_rtol_tightens() {
             rc.body_flips_in_step
         );
         assert!(rc.steps_accepted < x.counters.steps_accepted);
-        errs.push(e_h);
     }
     // Pointwise convergence of h0(t) to the tight reference, by at least a
     // factor 2 per decade of rtol, down to 10 nm at rtol 1e-7.
-    for w in errs.windows(2) {
-        assert!(w[1] < 0.5 * w[0], "{errs:?}");
-    }
-    assert!(errs[3] < 1e-8, "{errs:?}");
+    study.assert_converges(1e-8);
 }
 
 #[test]
