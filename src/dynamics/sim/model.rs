@@ -970,6 +970,7 @@ impl<'a> Model<'a> {
         let n_active = self.awake.len();
         let n_held = self.held.len();
         let key = [t.to_bits(), z2.to_bits(), v.to_bits()];
+        let rises_nonnegative = self.tri.full_rise_m() >= 0.0;
         let reuse = keep && !self.pending.is_empty() && self.stage.key == Some(key);
         let old = if reuse {
             std::mem::take(&mut self.stage.terms)
@@ -1004,7 +1005,22 @@ impl<'a> Model<'a> {
                     ..Default::default()
                 },
                 None => {
-                    let p = self.particle_force(k, t, z2, v, y[3 + k]);
+                    // Without `lin` (a stage) the clearance is not needed:
+                    // a slot that does not roll, without a pending flip and
+                    // with h*(0) at or below z2 clears the gap (z2 plus a
+                    // chamfer rise ≥ 0) and carries no force; its position
+                    // angle (a `sin`) is not needed.
+                    let slot = &self.slots[k];
+                    let clear = lin.is_none()
+                        && slot.pending.is_none()
+                        && slot.st.motion != Motion::Rolling
+                        && z2 >= slot.h0_m
+                        && rises_nonnegative;
+                    let p = if clear {
+                        PForce::default()
+                    } else {
+                        self.particle_force(k, t, z2, v, y[3 + k])
+                    };
                     self.c.particle_force_evaluations += 1;
                     self.c.grain_force_evaluations += u64::from(p.grains_evaluated);
                     if p.f_load_n > 0.0 {
