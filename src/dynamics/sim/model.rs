@@ -385,6 +385,8 @@ pub(super) struct StageTerms {
     /// of its rolling-angle argument and its terms (None: it had a pending
     /// flip, whose force is not reused).
     terms: Vec<(usize, u64, Option<StageTerm>)>,
+    /// An empty buffer for the next terms.
+    spare: Vec<(usize, u64, Option<StageTerm>)>,
 }
 
 #[cfg(test)]
@@ -972,11 +974,12 @@ impl<'a> Model<'a> {
         let key = [t.to_bits(), z2.to_bits(), v.to_bits()];
         let rises_nonnegative = self.tri.full_rise_m() >= 0.0;
         let reuse = keep && !self.pending.is_empty() && self.stage.key == Some(key);
-        let old = if reuse {
-            std::mem::take(&mut self.stage.terms)
-        } else {
-            Vec::new()
-        };
+        // The kept terms to read (empty unless reused); the buffers are
+        // swapped, not reallocated.
+        let mut old = std::mem::take(&mut self.stage.spare);
+        if reuse {
+            std::mem::swap(&mut old, &mut self.stage.terms);
+        }
         if keep {
             self.stage.key = Some(key);
             self.stage.terms.clear();
@@ -1054,6 +1057,8 @@ impl<'a> Model<'a> {
         dy[0] = zdot;
         dy[1] = vdot;
         dy[2] = f_n;
+        old.clear();
+        self.stage.spare = old;
         if let Some(Linearisation { jac: j, .. }) = lin {
             j.dacc_dz_per_s2 = a / self.m2;
             j.dacc_dv_per_s = b / self.m2;
