@@ -42,7 +42,7 @@ struct Args {
     levels: Vec<AccuracyLevel>,
     /// Bodies (copper, steel).
     #[arg(long, default_value = "copper,steel", value_delimiter = ',')]
-    bodies: Vec<String>,
+    bodies: Vec<Body>,
     /// Levels of the axisymmetric reference ladder (the last is the reference).
     #[arg(long, default_value = "0,1,2", value_delimiter = ',')]
     axisym_levels: Vec<u32>,
@@ -187,12 +187,8 @@ fn main() -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| std::env::temp_dir().join("tribo-cone-check"));
     let mut rows = Vec::new();
-    for body_name in &a.bodies {
-        let body = match body_name.as_str() {
-            "copper" => Body::Copper,
-            "steel" => Body::Steel,
-            o => anyhow::bail!("--bodies: unknown `{o}` (copper, steel)"),
-        };
+    for &body in &a.bodies {
+        let body_name = body.name();
         let material = body.material();
         // depth of the force target at a fully plastic mean pressure 2.8·σ_y
         // (a = d/s), with a margin: the reference covers every probe force
@@ -314,7 +310,7 @@ fn main() -> anyhow::Result<()> {
             }
         }
         rows.push(BodyRow {
-            body: body_name.clone(),
+            body: body_name.to_string(),
             slope: a.slope,
             curves,
         });

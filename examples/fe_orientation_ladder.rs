@@ -50,7 +50,7 @@ struct Args {
     force_target: f64,
     /// Bodies (copper, steel).
     #[arg(long, default_value = "copper,steel", value_delimiter = ',')]
-    bodies: Vec<String>,
+    bodies: Vec<Body>,
     /// Contact classes (vertex, edge, face).
     #[arg(long, default_value = "vertex,edge,face", value_delimiter = ',')]
     classes: Vec<String>,
@@ -186,12 +186,8 @@ fn main() -> anyhow::Result<()> {
         .unwrap_or_else(|| std::env::temp_dir().join("tribo-orientation-ladder"));
     let tol = a.class_tol_um * 1e-6;
     let mut rows = Vec::new();
-    for body_name in &a.bodies {
-        let body = match body_name.as_str() {
-            "copper" => Body::Copper,
-            "steel" => Body::Steel,
-            o => anyhow::bail!("--bodies: unknown `{o}` (copper, steel)"),
-        };
+    for &body in &a.bodies {
+        let body_name = body.name();
         for class in &a.classes {
             anyhow::ensure!(
                 ["vertex", "edge", "face"].contains(&class.as_str()),
@@ -343,7 +339,7 @@ fn main() -> anyhow::Result<()> {
                 .collect();
             let row = JobRow {
                 class: class.clone(),
-                body: body_name.clone(),
+                body: body_name.to_string(),
                 orientation: i,
                 r_pressed: [s.x, s.y, s.z],
                 next_vertex_heights_um: [

@@ -20,21 +20,26 @@ fn work(name: &str) -> tempfile::TempDir {
         .expect("temp dir")
 }
 
+/// A 10 × 10 mm block, fine to r = 0.1 mm from `hc_mm` at the axis.
+fn elastic_mesh(hc_mm: f64) -> AxisymMesh {
+    AxisymMesh {
+        radius_mm: 10.0,
+        height_mm: 10.0,
+        rc_mm: 0.1,
+        hc_mm,
+        k: 0.04,
+        g: 0.3,
+        hmax_mm: 1.0,
+    }
+}
+
 #[test]
 fn elastic_sphere_matches_hertz_at_small_depth() {
     let (e, nu) = (110e9, 0.3);
     let run = AxisymRun {
         material: Material::Elastic { e_pa: e, nu },
         indenter: AxisymIndenter::Sphere { radius_mm: 1.0 },
-        mesh: AxisymMesh {
-            radius_mm: 10.0,
-            height_mm: 10.0,
-            rc_mm: 0.1,
-            hc_mm: 0.002,
-            k: 0.04,
-            g: 0.3,
-            hmax_mm: 1.0,
-        },
+        mesh: elastic_mesh(0.002),
         depths_mm: geometric_depths_mm(2e-4, 2e-3, 5),
         penalty_factor: 100.0,
         newton_rtol: 1e-9,
@@ -82,15 +87,7 @@ fn elastic_cone_matches_sneddon_and_scales_with_depth_squared() {
     let run = AxisymRun {
         material: Material::Elastic { e_pa: e, nu },
         indenter: AxisymIndenter::Cone { slope },
-        mesh: AxisymMesh {
-            radius_mm: 10.0,
-            height_mm: 10.0,
-            rc_mm: 0.1,
-            hc_mm: 0.0005,
-            k: 0.04,
-            g: 0.3,
-            hmax_mm: 1.0,
-        },
+        mesh: elastic_mesh(0.0005),
         depths_mm: geometric_depths_mm(2e-4, 4e-3, 6),
         penalty_factor: 100.0,
         newton_rtol: 1e-9,

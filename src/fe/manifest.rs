@@ -46,7 +46,19 @@ pub const MANIFEST_FORMAT: &str = "tribo-fe-manifest/1";
 pub const MANIFEST_FILE: &str = "manifest.json";
 
 /// Which body a job's block is made of (docs/model.md §1.2 table).
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Serialize,
+    Deserialize,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Body {
     /// Body 1, the copper disc (below the particle).
@@ -64,6 +76,14 @@ impl Body {
         match self {
             Body::Copper => Material::copper(),
             Body::Steel => Material::steel_16mncr5(),
+        }
+    }
+
+    /// Its name, as in manifests and on the command line: `copper` or `steel`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Body::Copper => "copper",
+            Body::Steel => "steel",
         }
     }
 
