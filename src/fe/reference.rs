@@ -222,21 +222,20 @@ pub fn run_axisym(run: &AxisymRun, dir: &Path) -> Result<AxisymCurve, ReferenceE
             "depths must be a non-empty increasing list".into(),
         ));
     }
-    let (radius_mm, cone_slope) = match run.indenter {
+    // the deck's -R and -cone arguments (-cone 0: the sphere)
+    let (r_arg_mm, cone_slope) = match run.indenter {
         AxisymIndenter::Sphere { radius_mm } => (radius_mm, 0.0),
-        AxisymIndenter::Cone { slope } if slope > 0.0 && slope.is_finite() => {
-            (f64::INFINITY, slope)
-        }
+        AxisymIndenter::Cone { slope } if slope > 0.0 && slope.is_finite() => (1.0, slope),
         AxisymIndenter::Cone { slope } => {
             return Err(ReferenceError::BadInput(format!(
                 "cone slope {slope} must be positive and finite"
             )))
         }
     };
-    if m.rc_mm >= radius_mm || m.rc_mm >= m.radius_mm {
+    if (cone_slope == 0.0 && m.rc_mm >= r_arg_mm) || m.rc_mm >= m.radius_mm {
         return Err(ReferenceError::BadInput(format!(
-            "fine segment rc = {} mm must be inside the sphere (R = {radius_mm} mm) and the block (radius {} mm)",
-            m.rc_mm, m.radius_mm
+            "fine segment rc = {} mm must be inside the indenter ({:?}) and the block (radius {} mm)",
+            m.rc_mm, run.indenter, m.radius_mm
         )));
     }
     std::fs::create_dir_all(dir).map_err(io("cannot create", dir))?;
@@ -282,7 +281,7 @@ pub fn run_axisym(run: &AxisymRun, dir: &Path) -> Result<AxisymCurve, ReferenceE
         ])
         .env("FF_LOADPATH", "/usr/lib/freefem++");
     for (name, v) in [
-        ("-R", if cone_slope > 0.0 { 1.0 } else { radius_mm }),
+        ("-R", r_arg_mm),
         ("-cone", cone_slope),
         ("-E", run.material.e_pa() * 1e-6),
         ("-nu", run.material.nu()),
