@@ -135,6 +135,7 @@ fn main() -> anyhow::Result<()> {
                 mesh,
                 control,
                 height_field: sphere_height_field(R_M, hw, n),
+                hull_planes: None,
                 label: format!(
                     "ladder {} {mat_name} R=1mm {}",
                     level.name(),

@@ -106,6 +106,7 @@ fn main() -> anyhow::Result<()> {
                 mesh: job.mesh,
                 control,
                 height_field: hf.clone(),
+                hull_planes: None,
                 label: format!("step study {id} {n} steps"),
             };
             let dir = work.join(format!("{id}-{n}"));

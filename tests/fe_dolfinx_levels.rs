@@ -40,6 +40,7 @@ fn level_job(material: Material, level: AccuracyLevel, label: &str) -> JobInput 
         mesh,
         control,
         height_field: hf,
+        hull_planes: None,
         label: format!("{label}-{level}"),
     }
 }

@@ -79,6 +79,7 @@ fn manifest() -> Manifest {
         kinematics: Default::default(),
         first_step_m: 0.0,
         max_step_per_depth: 0.0,
+        mesh_bands: 0,
     };
     let mut jobs = Vec::new();
     for i in 0..6 {

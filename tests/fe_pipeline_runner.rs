@@ -71,6 +71,7 @@ fn script_manifest(root: &Path, scripts: &[String]) -> (Manifest, PathBuf) {
         kinematics: Default::default(),
         first_step_m: 0.0,
         max_step_per_depth: 0.0,
+        mesh_bands: 0,
     };
     let mdir = root.join("solver_decks/test/draft-script");
     let mut jobs = Vec::new();

@@ -155,6 +155,32 @@ pub struct MeshSpec {
     pub h_max_m: f64,
 }
 
+/// The exact lower surface of a posed convex particle as planes: H(x, y) =
+/// max_i (a_i·x + b_i·y + c_i) over its down-facing hull faces (the job's
+/// frame, lowest point at the origin; equal to the ray-cast height field at
+/// every grid node). Finite-strain decks press the smoothed surface
+/// H_ε = ε·ln Σ_i exp(plane_i/ε) (docs/model.md §1.2): C∞, between H and
+/// H + ε·ln m, so that the contact normal turns smoothly when a contact point
+/// slides across a hull edge on the deformed surface.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct HullPlanes {
+    /// (a, b, c) per plane: the slopes ∂z/∂x, ∂z/∂y (dimensionless) and the
+    /// height at x = y = 0, m.
+    pub planes: Vec<[f64; 3]>,
+    /// Smoothing length ε, m.
+    pub smoothing_m: f64,
+}
+
+impl HullPlanes {
+    /// H(x, y) = the largest plane at (x, y), m (x, y in m).
+    pub fn height_m(&self, x_m: f64, y_m: f64) -> f64 {
+        self.planes
+            .iter()
+            .map(|[a, b, c]| a * x_m + b * y_m + c)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
 /// Kinematics of the block: small strain (geometrically linear, contact
 /// gap at the reference x, y) or finite strain (total Lagrangian,
 /// multiplicative plasticity with logarithmic elastic strain, contact gap on
@@ -224,6 +250,15 @@ pub struct Control {
     /// beyond `depth_max_m / n_steps`).
     #[serde(default)]
     pub max_step_per_depth: f64,
+    /// Meshes of a banded finite-strain job (0 or 1: one mesh; see
+    /// [`crate::fe::bands`]; absent in JSON when 0, which keeps the hashes
+    /// of single-mesh jobs).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub mesh_bands: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// One recorded load step of a job.

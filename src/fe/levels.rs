@@ -288,6 +288,7 @@ pub fn mesh_and_control(
         kinematics: Default::default(),
         first_step_m: 0.0,
         max_step_per_depth: p.max_step_per_depth,
+        mesh_bands: 0,
     };
     (mesh, control)
 }

@@ -256,6 +256,14 @@ pub struct Manifest {
 pub struct JobHashInput<'a> {
     /// Indenter surface.
     pub height_field: &'a HeightField,
+    /// Indenter surface as hull planes (finite-strain jobs of convex
+    /// particles; left out when absent, so other hashes do not change).
+    #[serde(skip_serializing_if = "no_hull_planes")]
+    pub hull_planes: &'a Option<crate::fe::job::HullPlanes>,
+    /// The band rule of a banded job ([`crate::fe::bands::RULE`]; left out
+    /// for single-mesh jobs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub band_rule: Option<&'static str>,
     /// Block material.
     pub material: &'a Material,
     /// Block mesh.
@@ -281,6 +289,8 @@ impl<'a> JobHashInput<'a> {
     ) -> Self {
         JobHashInput {
             height_field: &input.height_field,
+            hull_planes: &input.hull_planes,
+            band_rule: (input.control.mesh_bands > 1).then_some(crate::fe::bands::RULE),
             material: &input.material,
             mesh: &input.mesh,
             control: &input.control,
@@ -289,6 +299,10 @@ impl<'a> JobHashInput<'a> {
             templates,
         }
     }
+}
+
+fn no_hull_planes(p: &&Option<crate::fe::job::HullPlanes>) -> bool {
+    p.is_none()
 }
 
 /// SHA-256 (hex) of the canonical JSON of `input` (see the module docs).
@@ -485,6 +499,7 @@ mod tests {
             kinematics: Default::default(),
             first_step_m: 0.0,
             max_step_per_depth: 0.0,
+            mesh_bands: 0,
         };
         let mut t = BTreeMap::new();
         t.insert("deck.edp".to_string(), "// deck".to_string());
@@ -501,6 +516,8 @@ mod tests {
     ) -> String {
         job_hash(&JobHashInput {
             height_field: hf,
+            hull_planes: &None,
+            band_rule: None,
             material: m,
             mesh: me,
             control: c,

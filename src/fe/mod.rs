@@ -2,6 +2,7 @@
 //! external solver backend, post-process them with Eq. 1 into a curve library.
 
 pub mod backend;
+pub mod bands;
 pub mod calculix;
 pub mod calculix3d;
 pub mod error;

@@ -396,6 +396,7 @@ pub fn plan_job_for_surface(
             mesh,
             control,
             height_field: hf,
+            hull_planes: None,
             label,
         },
         hf_half_width_m: hf_half,
@@ -403,6 +404,29 @@ pub fn plan_job_for_surface(
         capped,
         edge,
     }
+}
+
+/// Smoothing length ε of the hull planes as a fraction of the job's h_fine
+/// (docs/model.md §1.2): the tip of a vertex sits at most ε·ln 3 ≈ h_fine/29
+/// above the exact hull, and the contact normal turns over a width of
+/// about ε per unit change of slope.
+pub const HULL_SMOOTHING_PER_H_FINE: f64 = 1.0 / 32.0;
+
+/// Turns `job`, planned for the face of `particle` along −`r_body`, into
+/// its finite-strain job: finite kinematics, the mesh bands its depth range
+/// needs ([`crate::fe::bands`]), and the exact hull planes (smoothed by
+/// [`HULL_SMOOTHING_PER_H_FINE`]·h_fine) as the indenter where the
+/// particle is convex.
+pub fn use_finite_strain(job: &mut JobInput, particle: &Particle, r_body: &Vector3<f64>) {
+    job.control.kinematics = Kinematics::Finite;
+    job.control.mesh_bands =
+        crate::fe::bands::bands_needed(job.control.depth_max_m, job.mesh.h_fine_m);
+    job.hull_planes = crate::particle::lower_surface_planes(
+        particle,
+        r_body,
+        &job.height_field,
+        HULL_SMOOTHING_PER_H_FINE * job.mesh.h_fine_m,
+    );
 }
 
 /// Content hash ([`manifest::job_hash`]) of a planned job for a backend
@@ -620,7 +644,9 @@ pub fn prepare_with_report(
                 opts.force_target_n,
                 label,
             );
-            p.input.control.kinematics = opts.kinematics;
+            if opts.kinematics == Kinematics::Finite {
+                use_finite_strain(&mut p.input, particle, &r[i]);
+            }
             Planned {
                 id,
                 orientation: i,
@@ -812,6 +838,7 @@ pub fn sphere_job_plan(
             mesh,
             control,
             height_field,
+            hull_planes: None,
             label: label.to_owned(),
         },
         heightfield_half_width_m: half,

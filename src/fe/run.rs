@@ -1566,6 +1566,7 @@ mod tests {
             kinematics: crate::fe::job::Kinematics::Small,
             first_step_m: 0.0,
             max_step_per_depth: 0.0,
+            mesh_bands: 0,
         };
         let job = AcceptJob {
             id: "t00-cu",

@@ -2,7 +2,7 @@
 //! vertical ray casts on parry3d's TriMesh (BVH-accelerated, ~0.3 µs per ray).
 
 use super::Particle;
-use crate::fe::job::HeightField;
+use crate::fe::job::{HeightField, HullPlanes};
 use crate::orient::{angles_from_r, rotation_star};
 use nalgebra::{Point3, Vector3};
 use parry3d_f64::math::Vector as GVec;
@@ -95,7 +95,6 @@ pub fn lower_surface_height_field_with(
         size,
     } = posed_frame(p, r_body);
     let (cx, cy, z_min) = (shift.x, shift.y, shift.z);
-    let d = 2.0 * half_width_m / (n - 1) as f64;
     if shared_bvh {
         // One BVH of the body-frame mesh per particle; rays rotated into it.
         let mesh = body_frame_mesh(p);
@@ -104,21 +103,15 @@ pub fn lower_surface_height_field_with(
         let dir = inv * Vector3::z();
         let gdir = GVec::new(dir.x, dir.y, dir.z);
         let z0 = -size;
-        let mut height_m = Vec::with_capacity(n * n);
-        for iy in 0..n {
-            let y = -half_width_m + iy as f64 * d;
-            for ix in 0..n {
-                let x = -half_width_m + ix as f64 * d;
-                let o = inv * (Vector3::new(x, y, z0) + shift);
-                let ray = Ray::new(GVec::new(o.x, o.y, o.z), gdir);
-                let h = match mesh.cast_local_ray(&ray, 3.0 * size, true) {
-                    Some(toi) => (z0 + toi).max(0.0),
-                    None => HeightField::MISS_M,
-                };
-                height_m.push(h);
+        let cast = |x: f64, y: f64| {
+            let o = inv * (Vector3::new(x, y, z0) + shift);
+            let ray = Ray::new(GVec::new(o.x, o.y, o.z), gdir);
+            match mesh.cast_local_ray(&ray, 3.0 * size, true) {
+                Some(toi) => (z0 + toi).max(0.0),
+                None => HeightField::MISS_M,
             }
-        }
-        return HeightField::centred_square(half_width_m, n, height_m);
+        };
+        return sample_grid(half_width_m, n, size, cast);
     }
     let verts: Vec<GVec> = rotated
         .iter()
@@ -126,20 +119,123 @@ pub fn lower_surface_height_field_with(
         .collect();
     let mesh = TriMesh::new(verts, p.triangles.clone()).expect("a validated mesh is a TriMesh");
     let z0 = -size;
+    let cast = |x: f64, y: f64| {
+        let ray = Ray::new(GVec::new(x, y, z0), GVec::new(0.0, 0.0, 1.0));
+        match mesh.cast_local_ray(&ray, 3.0 * size, true) {
+            Some(toi) => (z0 + toi).max(0.0),
+            None => HeightField::MISS_M,
+        }
+    };
+    sample_grid(half_width_m, n, size, cast)
+}
+
+/// The `n × n` grid over `[-half_width_m, half_width_m]²` of heights
+/// `cast(x, y)`. The ray through the lowest point passes exactly through a
+/// vertex or an edge of the mesh, where a ray can slip between triangles and
+/// hit the top instead: at the node nearest the origin the lowest of five
+/// rays (the node and four points 10⁻⁹·`size_m` around it) is kept.
+fn sample_grid(
+    half_width_m: f64,
+    n: usize,
+    size_m: f64,
+    cast: impl Fn(f64, f64) -> f64,
+) -> HeightField {
+    let d = 2.0 * half_width_m / (n - 1) as f64;
+    let e = 1e-9 * size_m;
     let mut height_m = Vec::with_capacity(n * n);
     for iy in 0..n {
         let y = -half_width_m + iy as f64 * d;
         for ix in 0..n {
             let x = -half_width_m + ix as f64 * d;
-            let ray = Ray::new(GVec::new(x, y, z0), GVec::new(0.0, 0.0, 1.0));
-            let h = match mesh.cast_local_ray(&ray, 3.0 * size, true) {
-                Some(toi) => (z0 + toi).max(0.0),
-                None => HeightField::MISS_M,
-            };
+            let mut h = cast(x, y);
+            if x.abs() <= 0.5 * d && y.abs() <= 0.5 * d {
+                for (ox, oy) in [(e, 0.0), (-e, 0.0), (0.0, e), (0.0, -e)] {
+                    h = h.min(cast(x + ox, y + oy));
+                }
+            }
             height_m.push(h);
         }
     }
     HeightField::centred_square(half_width_m, n, height_m)
+}
+
+/// Largest number of hull planes an FE job carries (a finely faceted scan
+/// has more; its jobs keep the height field's P1 interpolant).
+pub const MAX_HULL_PLANES: usize = 2_000;
+
+/// The lower surface of `p` posed along `r_body` (the frame of
+/// [`lower_surface_height_field`]) as the planes of its down-facing convex
+/// hull faces that lie over the grid of `field`, with smoothing length
+/// `smoothing_m` (docs/model.md §1.2). `None` when the planes do not
+/// reproduce `field` at every node the rays hit (to 10⁻⁹ of the particle
+/// size: a mesh that is not convex) or when more than [`MAX_HULL_PLANES`]
+/// are needed.
+pub fn lower_surface_planes(
+    p: &Particle,
+    r_body: &Vector3<f64>,
+    field: &HeightField,
+    smoothing_m: f64,
+) -> Option<HullPlanes> {
+    let hull = p.convex_support().ok()?;
+    let frame = posed_frame(p, r_body);
+    let (x1, y1) = (
+        field.x0_m + (field.nx - 1) as f64 * field.dx_m,
+        field.y0_m + (field.ny - 1) as f64 * field.dy_m,
+    );
+    let mut planes: Vec<[f64; 3]> = Vec::new();
+    for (f, n) in hull.faces.iter().zip(&hull.normals) {
+        let n = frame.rot * n;
+        if n.z > -1e-9 {
+            continue;
+        }
+        let v = f.map(|i| frame.rot * hull.points[i] - frame.shift);
+        let (lo_x, hi_x) = (
+            v.iter().map(|q| q.x).fold(f64::INFINITY, f64::min),
+            v.iter().map(|q| q.x).fold(f64::NEG_INFINITY, f64::max),
+        );
+        let (lo_y, hi_y) = (
+            v.iter().map(|q| q.y).fold(f64::INFINITY, f64::min),
+            v.iter().map(|q| q.y).fold(f64::NEG_INFINITY, f64::max),
+        );
+        if hi_x < field.x0_m || lo_x > x1 || hi_y < field.y0_m || lo_y > y1 {
+            continue;
+        }
+        let (a, b) = (-n.x / n.z, -n.y / n.z);
+        let plane = [a, b, v[0].z - a * v[0].x - b * v[0].y];
+        let tol = 1e-9 * frame.size;
+        let same = |q: &[f64; 3]| {
+            (q[0] - plane[0]).abs() < 1e-9
+                && (q[1] - plane[1]).abs() < 1e-9
+                && (q[2] - plane[2]).abs() < tol
+        };
+        if !planes.iter().any(same) {
+            planes.push(plane);
+        }
+    }
+    if planes.is_empty() || planes.len() > MAX_HULL_PLANES {
+        return None;
+    }
+    let hp = HullPlanes {
+        planes,
+        smoothing_m,
+    };
+    let tol = 1e-9 * frame.size;
+    for iy in 0..field.ny {
+        for ix in 0..field.nx {
+            let h = field.height_m[iy * field.nx + ix];
+            if h >= HeightField::MISS_M {
+                continue;
+            }
+            let (x, y) = (
+                field.x0_m + ix as f64 * field.dx_m,
+                field.y0_m + iy as f64 * field.dy_m,
+            );
+            if (hp.height_m(x, y).max(0.0) - h).abs() > tol {
+                return None;
+            }
+        }
+    }
+    Some(hp)
 }
 
 /// Meshes with more triangles than this share one body-frame BVH across

@@ -17,8 +17,8 @@ pub mod size;
 pub mod support;
 
 pub use heightfield::{
-    lower_surface_height_field, lower_surface_height_field_with, posed_frame, PosedFrame,
-    LARGE_MESH_TRIANGLES,
+    lower_surface_height_field, lower_surface_height_field_with, lower_surface_planes, posed_frame,
+    PosedFrame, LARGE_MESH_TRIANGLES, MAX_HULL_PLANES,
 };
 pub use mesh::PLAUSIBLE_SIZE_M;
 

@@ -32,14 +32,23 @@
 #   force on the block p·(−∂H/∂x, −∂H/∂y, 1) per reference area (the gradient of the penalty
 #   energy ½k⟨−g⟩²), tangent k·c·cᵀ with c = (−∂H/∂x, −∂H/∂y, 1) (curvature of H neglected);
 #   integrated with a 7-point triangle rule on the reference facets of the contact face (block.geo's
-#   tag 2: the top, or its square |x|, |y| ≤ C); H is the P1 interpolant of the grid (cells split
-#   along the (0,0)-(1,1) diagonal, as FreeFEM's square()), evaluated with its gradient at the
-#   current position of those points at every residual. Reaction F = ∫ p dS (vertical force on the
+#   tag 2: the top, or its square |x|, |y| ≤ C); H is evaluated with its gradient at the current
+#   position of those points at every residual. H is the posed convex hull when tribo gives its
+#   planes (hull_planes.txt: H = max_i plane_i, smoothed to H_ε = ε·ln Σ exp(plane_i/ε), C∞ and
+#   within ε·ln m above H, so that the normal of a contact point sliding across a hull edge turns
+#   smoothly instead of jumping), else the P1 interpolant of the grid (cells split along the
+#   (0,0)-(1,1) diagonal, as FreeFEM's square()). Reaction F = ∫ p dS (vertical force on the
 #   indenter), area = ∫ [g < 0] dS (reference area of the touching surface).
 #   The contact residual and tangent are assembled by hand on the top facets (exact P2 traces);
 #   the volume terms by dolfinx forms with quadrature-space coefficients (P, dP/dF).
 #   Newton with an energy line search and tangent reuse (as the FreeFEM deck), extrapolated
 #   predictor, step halving on failure; converged when ‖R‖₂ ≤ newton_rtol·‖f_contact‖₂.
+#   Under a sharp vertex a full Newton correction can leave the neighbourhood of the iterate by far
+#   more than the depth and invert elements, and the tangent of such iterates is indefinite. So a
+#   correction is capped at |du|max ≤ max(Δd, h_fine) (Δd the step's depth increment), halved while
+#   it would more than double ‖R‖, and where the LDLᵀ factorisation shows negative pivots (MUMPS
+#   INFOG(12)) the tangent is shifted, A + μ·|diag A| with μ = 10⁻⁴, 10⁻³, … ≤ 10, until it has
+#   none (a converged state has none, so the solution is that of the unmodified problem).
 #   Linear solver: MUMPS Cholesky (PETSc). Stops at the force target or the depth limit.
 # Outputs (written as the run goes): steps.csv `step,d_mm,F_N,area_mm2,newton_its,cutbacks`,
 # status.json (see templates/README.md, plus "kinematics": "finite"; the *_s timers of this deck are
@@ -68,6 +77,8 @@ RANK = COMM.rank
 # ---------------------------------------------------------------- parameters (rendered by tribo)
 MESH_XDMF = "block.xdmf"                 # tetrahedral block mesh, mm (gmsh .msh → meshio, by tribo)
 HEIGHT_FILE = "heightfield.txt"          # indenter height field, mm (format: templates/README.md)
+HULL_FILE = "hull_planes.txt"            # hull planes of the indenter, mm (format: templates/README.md)
+HULL_PLANES = {% if hull_planes %}True{% else %}False{% endif %}                     # press the smoothed hull planes instead of the height field
 STEPS_CSV = "steps.csv"
 STATUS_JSON = "status.json"
 LABEL = "{{ label }}"
@@ -95,6 +106,7 @@ QUAD_DEG = 2                             # cell rule of the plastic state (4 poi
 CONTACT_QUAD_DEG = 5                     # triangle rule on the top facets (7 points, as FreeFEM's qf5pT)
 REUSE = 0.3                              # keep the factorised tangent while ‖R‖ falls by this factor
 MISS = 1000.0                            # height where the indenter is absent, mm (1 m)
+SHIFT_MAX = 10.0                         # largest tangent shift μ (A + μ·|diag A|)
 
 
 def log(*a):
@@ -104,7 +116,8 @@ def log(*a):
 
 TIMERS = {"mesh_load_s": 0.0, "jit_s": 0.0, "assembly_s": 0.0, "solve_s": 0.0, "return_map_s": 0.0,
           "failed_steps_s": 0.0}
-COUNTS = {"newton_its_total": 0, "cutbacks_total": 0, "tangent_assemblies": 0, "line_search_evals": 0, "inversions": 0}
+COUNTS = {"newton_its_total": 0, "cutbacks_total": 0, "tangent_assemblies": 0, "line_search_evals": 0, "inversions": 0,
+          "capped_corrections": 0, "residual_backtracks": 0, "tangent_shifts": 0}
 
 
 def write_status(status, reason, n_steps_done, extra):
@@ -175,6 +188,29 @@ def height_p1_grad(hf, x, y):
     gx = np.where(low, h10 - h00, h11 - h01) / dx
     gy = np.where(low, h11 - h10, h01 - h00) / dy
     return np.where(inside, v, MISS), np.where(inside, gx, 0.0), np.where(inside, gy, 0.0)
+
+
+def read_hull_planes(path):
+    """Header `m eps_mm`, then m lines `a b c_mm`: H = max_i (a_i·x + b_i·y + c_i). Returns
+    (planes (m, 3), ε)."""
+    with open(path) as f:
+        tok = f.read().split()
+    m, eps = int(tok[0]), float(tok[1])
+    planes = np.array([float(t) for t in tok[2:2 + 3 * m]]).reshape(m, 3)
+    if planes.shape[0] != m or not eps > 0:
+        raise ValueError(f"{path}: expected {m} planes and a positive smoothing length")
+    return planes, eps
+
+
+def height_hull_grad(planes, eps, x, y):
+    """H_ε = ε·ln Σ exp(plane_i/ε) (≥ the largest plane, ≤ it + ε·ln m) and its gradient, the
+    softmax-weighted plane slopes."""
+    z = planes[:, 0] * x[..., None] + planes[:, 1] * y[..., None] + planes[:, 2]
+    zm = z.max(axis=-1, keepdims=True)
+    e = np.exp((z - zm) / eps)
+    s = e.sum(axis=-1, keepdims=True)
+    w = e / s
+    return zm[..., 0] + eps * np.log(s[..., 0]), (w * planes[:, 0]).sum(-1), (w * planes[:, 1]).sum(-1)
 
 
 # ---------------------------------------------------------------- mesh and spaces
@@ -329,6 +365,17 @@ def put_quadrature(fun, dofs, values):
 
 # ---------------------------------------------------------------- contact on the top facets
 hf = read_height_field(HEIGHT_FILE)
+if HULL_PLANES:
+    HULL, HULL_EPS = read_hull_planes(HULL_FILE)
+
+
+def indenter(x, y):
+    """Indenter height H and (∂H/∂x, ∂H/∂y) at the current contact-point positions."""
+    if HULL_PLANES:
+        return height_hull_grad(HULL, HULL_EPS, x, y)
+    return height_p1_grad(hf, x, y)
+
+
 K_PEN = PENALTY_FACTOR * E / H_FINE                   # penalty at the first contact point
 
 
@@ -390,14 +437,15 @@ c_X = np.array(c_X).reshape(n_cf, NQF, 2)               # reference x, y of the 
 c_k = penalty_at(c_X[..., 0], c_X[..., 1])             # penalty at each contact point, N/mm³
 top_area = COMM.allreduce(c_w.sum(), op=MPI.SUM)
 log(f"contact: {COMM.allreduce(n_cf, op=MPI.SUM)} top facets × {NQF} points, area {top_area:g} mm², "
-    f"k = {K_PEN:g} N/mm³ at the first contact point")
+    f"k = {K_PEN:g} N/mm³ at the first contact point, indenter "
+    f"{'%d hull planes, eps = %g mm' % (len(HULL), HULL_EPS) if HULL_PLANES else 'P1 height field'}")
 
 
 def contact_eval(u_local, d):
     """Gap on the deformed surface at the facet quadrature points: g = H(X + u_x, Y + u_y) − d − u_z.
     Returns (pressure, active mask, c = (−∂H/∂x, −∂H/∂y, 1) per point)."""
     uq = np.einsum("fqj,fjc->fqc", c_N, u_local[c_xyz])
-    H, hx, hy = height_p1_grad(hf, c_X[..., 0] + uq[..., 0], c_X[..., 1] + uq[..., 1])
+    H, hx, hy = indenter(c_X[..., 0] + uq[..., 0], c_X[..., 1] + uq[..., 1])
     g = H - d - uq[..., 2]
     act = g < 0
     cvec = np.stack([-hx, -hy, np.ones_like(hx)], axis=-1)
@@ -477,7 +525,34 @@ def tangent(d):
         A.setValuesLocal(rows, rows, Ke, addv=PETSc.InsertMode.ADD_VALUES)
     A.assemble()
     TIMERS["assembly_s"] += time.time() - t0
+    t0 = time.time()
+    shift_to_positive_definite()
+    TIMERS["solve_s"] += time.time() - t0
     return True
+
+
+def shift_to_positive_definite():
+    """Factorises A; while the factorisation has negative pivots (an iterate far from
+    equilibrium), A ← A₀ + μ·|diag A₀| with μ = 10⁻⁴, 10⁻³, … ≤ SHIFT_MAX."""
+    ksp.setOperators(A)
+    ksp.setUp()
+    if ksp.getPC().getFactorMatrix().getMumpsInfog(12) == 0:
+        return
+    diag = A.getDiagonal()
+    mu = 1e-4
+    while mu <= SHIFT_MAX:
+        shifted = diag.copy()
+        shifted.abs()
+        shifted.scale(mu)
+        shifted.axpy(1.0, diag)
+        A.setDiagonal(shifted)
+        A.assemble()
+        ksp.setOperators(A)
+        ksp.setUp()
+        COUNTS["tangent_shifts"] += 1
+        if ksp.getPC().getFactorMatrix().getMumpsInfog(12) == 0:
+            return
+        mu *= 10.0
 
 
 def converged(rn, fcn):
@@ -485,12 +560,14 @@ def converged(rn, fcn):
     return math.isfinite(rn) and rn <= NEWTON_RTOL * max(fcn, 1e-12)
 
 
-def newton(d):
+def newton(d, step_mm):
     """Solves R(u; d) = 0 from the current u (the predictor), as the small-strain deck does: the
     tangent is reassembled on the first iteration of an attempt and whenever ‖R‖ fell by less
     than REUSE in the last iteration (otherwise the factorisation is reused); line search on the
     incremental energy, s(α) = −du·R(u + α·du): α = 1 unless s(1) < −s(0)/4, else regula falsi
     towards s = 0; a trial with an inverted element is halved back towards u (up to 8 times).
+    A correction is first capped at |du|max ≤ max(step_mm, H_FINE) and halved (up to 6 times)
+    while it would more than double ‖R‖.
     Returns (converged, iterations, trial plastic state at the solution, last ‖R‖, ‖f_c‖)."""
     rn, fcn, st = residual(d)
     rprev = rn
@@ -514,7 +591,11 @@ def newton(d):
         du.x.scatter_forward()
         s0 = du.vector.dot(b)                          # b = −R here
         u0 = u.x.array.copy()
-        alpha = 1.0
+        du_max = COMM.allreduce(float(np.abs(du.x.array).max()), op=MPI.MAX)
+        cap = max(step_mm, H_FINE)
+        alpha = min(1.0, cap / du_max) if du_max > 0 else 1.0
+        if alpha < 1.0:
+            COUNTS["capped_corrections"] += 1
         for _inv in range(9):
             u.x.array[:] = u0 + alpha * du.x.array
             rn_new, fcn_new, st_new = residual(d)
@@ -522,6 +603,13 @@ def newton(d):
                 break
             COUNTS["inversions"] += 1
             alpha *= 0.5
+        for _bt in range(6):                           # no jump of ‖R‖ by more than 2×
+            if st_new is None or rn_new <= 2.0 * rn:
+                break
+            alpha *= 0.5
+            u.x.array[:] = u0 + alpha * du.x.array
+            rn_new, fcn_new, st_new = residual(d)
+            COUNTS["residual_backtracks"] += 1
         if st_new is None:
             u.x.array[:] = u0
             return False, its, st, math.inf, fcn
@@ -585,7 +673,7 @@ while d_conv < DEPTH_MAX * (1 - 1e-9) and F_cur < FORCE_TARGET:
             u.x.array[:] = u_conv + (d_try / d_last) * (u_conv - u_old)
         else:
             u.x.array[:] = u_conv
-        ok, its, st, rn, fcn = newton(d_new)
+        ok, its, st, rn, fcn = newton(d_new, d_try)
         COUNTS["newton_its_total"] += its
         if ok:
             break

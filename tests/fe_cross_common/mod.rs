@@ -78,6 +78,7 @@ pub fn control(depth_max_m: f64, n_steps: usize) -> tribo::fe::job::Control {
         kinematics: Default::default(),
         first_step_m: 0.0,
         max_step_per_depth: 0.0,
+        mesh_bands: 0,
     }
 }
 
@@ -95,6 +96,7 @@ pub fn job_input(
         mesh,
         control,
         height_field: hf,
+        hull_planes: None,
         label: label.into(),
     }
 }

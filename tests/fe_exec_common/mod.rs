@@ -60,10 +60,13 @@ pub fn sphere_manifest(root: &Path, backend: &FreeFem) -> PathBuf {
                 mesh,
                 control,
                 height_field: hf,
+                hull_planes: None,
                 label: format!("sphere {id}"),
             };
             let hash = manifest::job_hash(&JobHashInput {
                 height_field: &input.height_field,
+                hull_planes: &input.hull_planes,
+                band_rule: None,
                 material: &input.material,
                 mesh: &input.mesh,
                 control: &input.control,

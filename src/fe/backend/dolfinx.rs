@@ -35,7 +35,7 @@ use super::{
     set_solver_env, write_job_file, Backend, BackendError, JobInput, JobOutput, STATUS_FILE,
     STEPS_FILE,
 };
-pub use super::{GEO_FILE, HEIGHTFIELD_FILE};
+pub use super::{GEO_FILE, HEIGHTFIELD_FILE, HULL_PLANES_FILE};
 use crate::fe::job::Kinematics;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -264,6 +264,66 @@ impl Backend for Dolfinx {
     /// with gmsh and converts the mesh with meshio (both here, in this
     /// order: the conversion needs the mesh). Returns the solver command.
     fn write_job(&self, job: &JobInput, dir: &Path) -> Result<Vec<Command>, BackendError> {
+        if job.control.mesh_bands <= 1 {
+            return self.write_single_job(job, dir);
+        }
+        super::validate_job(job)?;
+        let mut commands = Vec::new();
+        let mut h_fine_m = Vec::new();
+        for k in 0..crate::fe::bands::MAX_BANDS.max(job.control.mesh_bands) {
+            let sub = band_dir(dir, k);
+            if k >= job.control.mesh_bands {
+                if k > 0 && sub.exists() {
+                    std::fs::remove_dir_all(&sub)
+                        .map_err(|e| BackendError::io("cannot remove", &sub, e))?;
+                }
+                continue;
+            }
+            let band = crate::fe::bands::band_input(job, k);
+            h_fine_m.push(band.mesh.h_fine_m);
+            commands.extend(self.write_single_job(&band, &sub)?);
+        }
+        let list = serde_json::to_string_pretty(&h_fine_m).expect("floats serialise");
+        write_job_file(dir, BANDS_FILE, &list)?;
+        Ok(commands)
+    }
+
+    fn read_result(&self, dir: &Path) -> Result<JobOutput, BackendError> {
+        let bands = dir.join(BANDS_FILE);
+        if !bands.exists() {
+            return read_job_output(dir);
+        }
+        let text = std::fs::read_to_string(&bands)
+            .map_err(|e| BackendError::io("cannot read", &bands, e))?;
+        let h_fine_m: Vec<f64> =
+            serde_json::from_str(&text).map_err(|e| BackendError::BadOutput {
+                path: bands.clone(),
+                reason: format!("not a list of band element sizes: {e}"),
+            })?;
+        let mut outputs = Vec::with_capacity(h_fine_m.len());
+        for k in 0..h_fine_m.len() {
+            outputs.push(read_job_output(&band_dir(dir, k))?);
+        }
+        Ok(crate::fe::bands::join_bands(&h_fine_m, outputs))
+    }
+}
+
+/// The folder of band `k` of a banded job in `dir`: band 0 in `dir` itself
+/// (so that its progress shows), band k in `dir/band<k>`.
+fn band_dir(dir: &Path, k: usize) -> std::path::PathBuf {
+    if k == 0 {
+        dir.to_path_buf()
+    } else {
+        dir.join(format!("band{k}"))
+    }
+}
+
+/// The element sizes of a banded job's bands (JSON list, m), finest first.
+pub const BANDS_FILE: &str = "bands.json";
+
+impl Dolfinx {
+    /// [`Backend::write_job`] of a single-mesh job.
+    fn write_single_job(&self, job: &JobInput, dir: &Path) -> Result<Vec<Command>, BackendError> {
         prepare_job_dir(
             job,
             dir,
@@ -279,6 +339,9 @@ impl Backend for Dolfinx {
         if job.control.kinematics == Kinematics::Finite {
             write_job_file(dir, RETURN_MAP_C_FILE, RETURN_MAP_C)?;
         }
+        if let Some(hp) = &job.hull_planes {
+            write_job_file(dir, HULL_PLANES_FILE, &super::hull_planes_text_mm(hp))?;
+        }
         self.mesh_block(dir)?;
         self.convert_mesh(job, dir)?;
 
@@ -287,14 +350,11 @@ impl Backend for Dolfinx {
         self.solver_env(&mut solve);
         Ok(vec![solve])
     }
-
-    fn read_result(&self, dir: &Path) -> Result<JobOutput, BackendError> {
-        read_job_output(dir)
-    }
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::JobStatus;
     use super::*;
     use crate::fe::job::Material;
 
@@ -377,6 +437,72 @@ mod tests {
         assert!(c.get("kinematics").is_none());
         let cf = serde_json::to_value(j.control).unwrap();
         assert_eq!(cf["kinematics"], "finite");
+    }
+
+    /// Writes a band's status.json and steps.csv (d in mm, F in N).
+    fn fake_band(dir: &Path, status: &str, reason: &str, rows: &[(f64, f64)]) {
+        std::fs::create_dir_all(dir).unwrap();
+        let st = serde_json::json!({"status": status, "reason": reason, "dofs": 100,
+            "wall_s": 2.0, "cpu_s": 1.5});
+        std::fs::write(dir.join(STATUS_FILE), st.to_string()).unwrap();
+        let mut csv = String::from("step,d_mm,F_N,area_mm2,newton_its,cutbacks\n");
+        for (i, (d, f)) in rows.iter().enumerate() {
+            csv.push_str(&format!("{},{d},{f},0.01,2,0\n", i + 1));
+        }
+        std::fs::write(dir.join(STEPS_FILE), csv).unwrap();
+    }
+
+    #[test]
+    fn a_banded_job_reads_as_its_joined_bands_and_a_failed_band_names_itself() {
+        let dir = tempfile::tempdir().unwrap();
+        let h = [1e-5, 3e-5];
+        std::fs::write(
+            dir.path().join(BANDS_FILE),
+            serde_json::to_string(&h).unwrap(),
+        )
+        .unwrap();
+        let fine: Vec<(f64, f64)> = (1..=60).map(|i| (i as f64 * 1e-3, i as f64)).collect();
+        fake_band(dir.path(), "completed", "depth_limit", &fine);
+        let coarse: Vec<(f64, f64)> = (1..=10)
+            .map(|i| (i as f64 * 0.03, i as f64 * 30.0))
+            .collect();
+        fake_band(
+            &dir.path().join("band1"),
+            "completed",
+            "force_target",
+            &coarse,
+        );
+        let out = Dolfinx::default().read_result(dir.path()).unwrap();
+        assert_eq!(
+            out.status,
+            JobStatus::Completed {
+                reason: super::super::StopReason::ForceTarget
+            }
+        );
+        assert!((out.solver_cpu_s - 3.0).abs() < 1e-12);
+        let last = out.steps.last().unwrap();
+        assert!((last.depth_m - 3e-4).abs() < 1e-15 && (last.force_n - 300.0).abs() < 1e-9);
+        // band 0 alone below 1.5·h1 = 45 µm: its own steps
+        let below = out.steps.iter().filter(|s| s.depth_m < 4.45e-5);
+        assert!(below
+            .enumerate()
+            .all(|(i, s)| (s.force_n - (i + 1) as f64).abs() < 1e-9));
+        fake_band(
+            &dir.path().join("band1"),
+            "failed",
+            "stalled at d = 0.2 mm",
+            &coarse[..3],
+        );
+        let out = Dolfinx::default().read_result(dir.path()).unwrap();
+        match out.status {
+            JobStatus::Failed { reason } => {
+                assert!(
+                    reason.contains("band 1 of 2") && reason.contains("stalled"),
+                    "{reason}"
+                )
+            }
+            s => panic!("{s:?}"),
+        }
     }
 
     #[test]

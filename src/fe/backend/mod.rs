@@ -16,7 +16,7 @@
 pub mod dolfinx;
 pub mod freefem;
 
-use crate::fe::job::{Control, HeightField, Material, MeshSpec, StepRecord};
+use crate::fe::job::{Control, HeightField, HullPlanes, Material, MeshSpec, StepRecord};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -31,6 +31,8 @@ pub const STATUS_FILE: &str = "status.json";
 pub const GEO_FILE: &str = "block.geo";
 /// Height field file read by every deck (mm, format in templates/README.md).
 pub const HEIGHTFIELD_FILE: &str = "heightfield.txt";
+/// Hull planes of the indenter (finite-strain jobs of convex particles).
+pub const HULL_PLANES_FILE: &str = "hull_planes.txt";
 /// Header line of [`STEPS_FILE`] (units in the column names).
 pub const STEPS_HEADER: &str = "step,d_mm,F_N,area_mm2,newton_its,cutbacks";
 
@@ -115,6 +117,11 @@ pub struct JobInput {
     pub control: Control,
     /// The rigid indenter's lower surface, lowest point at x = y = 0.
     pub height_field: HeightField,
+    /// The same surface as the planes of a convex hull, used by the
+    /// finite-strain deck instead of the height field (absent: the height
+    /// field's P1 interpolant; absent in JSON keeps older job hashes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hull_planes: Option<HullPlanes>,
     /// Free-text job label (written into the deck header and the status file).
     pub label: String,
 }
@@ -380,7 +387,45 @@ pub fn validate_job(job: &JobInput) -> Result<(), BackendError> {
     if let Some(v) = hf.height_m.iter().find(|v| !v.is_finite()) {
         return Err(bad(format!("height field holds a non-finite value {v}")));
     }
+    if job.control.mesh_bands > 1 && job.control.kinematics.is_small() {
+        return Err(bad(format!(
+            "control.mesh_bands = {} needs finite strain (small-strain jobs run on one mesh)",
+            job.control.mesh_bands
+        )));
+    }
+    if let Some(hp) = &job.hull_planes {
+        if job.control.kinematics.is_small() {
+            return Err(bad(
+                "hull planes are an input of finite-strain jobs (the small-strain decks press the height field)".into(),
+            ));
+        }
+        if hp.planes.is_empty() || !(hp.smoothing_m.is_finite() && hp.smoothing_m > 0.0) {
+            return Err(bad(format!(
+                "hull planes: {} planes with smoothing {} m (needs ≥ 1 plane and a positive smoothing length)",
+                hp.planes.len(),
+                hp.smoothing_m
+            )));
+        }
+        if let Some(p) = hp.planes.iter().find(|p| !p.iter().all(|v| v.is_finite())) {
+            return Err(bad(format!("hull plane {p:?} is not finite")));
+        }
+    }
     Ok(())
+}
+
+/// The hull planes as the finite-strain deck reads them: a line `m eps_mm`,
+/// then one line `a b c_mm` per plane (H = max_i a_i·x + b_i·y + c_i, mm).
+pub fn hull_planes_text_mm(hp: &HullPlanes) -> String {
+    let mut s = format!("{} {}\n", hp.planes.len(), deck_num(hp.smoothing_m * 1e3));
+    for [a, b, c] in &hp.planes {
+        s.push_str(&format!(
+            "{} {} {}\n",
+            deck_num(*a),
+            deck_num(*b),
+            deck_num(c * 1e3)
+        ));
+    }
+    s
 }
 
 /// The status file written by either deck (see templates/README.md).
@@ -508,6 +553,7 @@ pub fn deck_context(job: &JobInput) -> serde_json::Value {
         "max_step_per_depth": deck_num(c.max_step_per_depth),
         "split_top": split_top,
         "contact_half_width_mm": deck_num(c_mm),
+        "hull_planes": job.hull_planes.is_some(),
     })
 }
 
@@ -630,6 +676,7 @@ pub(crate) fn unit_test_job(material: Material, block_depth_m: f64, label: &str)
             max_cutbacks: 5,
             first_step_m: 0.0,
             max_step_per_depth: 0.0,
+            mesh_bands: 0,
             kinematics: Default::default(),
         },
         height_field: HeightField {
@@ -641,6 +688,7 @@ pub(crate) fn unit_test_job(material: Material, block_depth_m: f64, label: &str)
             dy_m: 2e-3,
             height_m: vec![1e-4, 0.0, 2e-4, 3e-4, HeightField::MISS_M, 5e-4],
         },
+        hull_planes: None,
         label: label.into(),
     }
 }
