@@ -851,6 +851,46 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_finite_strain_job_of_the_example_carries_its_hull_planes_and_bands() {
+        let p = Particle::builtin_example();
+        let r = Vector3::new(
+            0.01658458530161477,
+            0.9261645665527394,
+            -0.37675475735888186,
+        );
+        let planned = plan_job(
+            &p,
+            &r,
+            p.height_m(&r),
+            4.9e-3,
+            Body::Copper,
+            AccuracyLevel::Draft,
+            5000.0,
+            "t".into(),
+        );
+        assert!(planned.input.hull_planes.is_none() && planned.input.control.mesh_bands == 0);
+        let mut fin = planned.input.clone();
+        use_finite_strain(&mut fin, &p, &r);
+        assert_eq!(fin.control.kinematics, Kinematics::Finite);
+        let hp = fin.hull_planes.as_ref().expect("the example is convex");
+        assert_eq!(
+            hp.smoothing_m,
+            fin.mesh.h_fine_m * HULL_SMOOTHING_PER_H_FINE
+        );
+        assert_eq!(
+            fin.control.mesh_bands,
+            crate::fe::bands::bands_needed(fin.control.depth_max_m, fin.mesh.h_fine_m)
+        );
+        assert!(
+            fin.control.mesh_bands > 1,
+            "a vertex-down job 1.6 mm deep needs bands"
+        );
+        // everything else is the small-strain job's
+        assert_eq!(fin.height_field, planned.input.height_field);
+        assert_eq!(fin.mesh, planned.input.mesh);
+    }
+
+    #[test]
     fn a_flat_face_starts_at_the_elastic_punch_depth_of_one_newton() {
         let m = Material::copper();
         // a square punch of half-side 0.3 mm in a field of half-width 0.6 mm

@@ -506,6 +506,36 @@ mod tests {
     }
 
     #[test]
+    fn hull_planes_and_bands_are_finite_strain_inputs_and_refused_otherwise() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut j = job();
+        j.hull_planes = Some(crate::fe::job::HullPlanes {
+            planes: vec![[0.5, -0.25, 0.0], [-0.5, 0.0, 1e-6]],
+            smoothing_m: 1e-7,
+        });
+        let e = Dolfinx::default().write_job(&j, dir.path()).unwrap_err();
+        assert!(e.to_string().contains("finite-strain"), "{e}");
+        j.control.kinematics = Kinematics::Finite;
+        let deck = Dolfinx::default().render_deck(&j).unwrap();
+        assert!(deck.contains("HULL_PLANES = True "));
+        let text = super::super::hull_planes_text_mm(j.hull_planes.as_ref().unwrap());
+        assert_eq!(text, "2 9.999999999999999e-5\n5e-1 -2.5e-1 0e0\n-5e-1 0e0 1e-3\n");
+        j.hull_planes.as_mut().unwrap().smoothing_m = 0.0;
+        let e = Dolfinx::default().write_job(&j, dir.path()).unwrap_err();
+        assert!(e.to_string().contains("smoothing"), "{e}");
+        let mut k = job();
+        k.control.mesh_bands = 3;
+        let e = Dolfinx::default().write_job(&k, dir.path()).unwrap_err();
+        assert!(e.to_string().contains("control.mesh_bands = 3"), "{e}");
+        assert!(!dir.path().join(DECK_FILE).exists() && !dir.path().join(BANDS_FILE).exists());
+        let plain = Dolfinx::default().render_deck(&job()).unwrap();
+        assert!(
+            !plain.contains("HULL_PLANES"),
+            "the small-strain deck has no hull planes"
+        );
+    }
+
+    #[test]
     fn templates_hold_the_deck_and_the_shared_geometry() {
         let t = Dolfinx::default().templates();
         assert!(t.contains_key(DECK_TEMPLATE_NAME));
