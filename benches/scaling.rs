@@ -23,13 +23,14 @@
 //!
 //! Environment: `NPS=10,100` (particle counts), `TRAVEL=0.5` (disc travel
 //! under the specimen centre, m), `RTOL=1e-5`, `EVENTS=in_step` (or `exact`:
-//! every contact flip and re-entry ends a step; `integrator.event_steps`).
+//! every contact flip and re-entry ends a step; `integrator.event_steps`),
+//! `METHOD=ros2` (or `ros34pw2`; `integrator.method`).
 //! Run: `cargo bench --bench scaling`.
 
 use std::time::Instant;
 use tribo::curves::eval::CurveTable;
 use tribo::curves::CurveLibrary;
-use tribo::dynamics::{simulate_mixture, EventSteps, ParticleKind, SimConfig};
+use tribo::dynamics::{simulate_mixture, EventSteps, Method, ParticleKind, SimConfig};
 use tribo::particle::size::SizeDistribution;
 
 /// On-CPU time of the calling thread, s (Linux schedstat; NaN elsewhere).
@@ -72,6 +73,11 @@ fn main() {
         Ok("in_step") | Err(_) => EventSteps::InStep,
         Ok(other) => panic!("EVENTS: in_step or exact, not {other}"),
     };
+    let method = match std::env::var("METHOD").as_deref() {
+        Ok("ros34pw2") => Method::Ros34pw2,
+        Ok("ros2") | Err(_) => Method::Ros2,
+        Ok(other) => panic!("METHOD: ros2 or ros34pw2, not {other}"),
+    };
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("results/example-particle/library.json");
     let lib = CurveLibrary::load(&path).expect("shipped library");
@@ -80,8 +86,10 @@ fn main() {
     let d_ref = 1e-3;
     println!(
         "test 1 geometry, F_g = 300 N, v_T = 0.12 m/s, travel {travel} m, rtol {rtol:.0e}, \
-         events {}; grain scale s = (30/n_p)^(1/2) (constant covered area), shipped FE library",
-        events.name()
+         events {}, method {}; grain scale s = (30/n_p)^(1/2) (constant covered area), shipped \
+         FE library",
+        events.name(),
+        method.name()
     );
     println!(
         "{:>6} {:>7} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8} {:>11} {:>12} {:>9} {:>8}",
@@ -126,6 +134,7 @@ fn main() {
             rtol,
             h0_initial_m: 3.9e-3 * s,
             event_steps: events,
+            method,
             ..Default::default()
         };
         cfg.effects.particle_histories = false;

@@ -8,7 +8,8 @@
 //! default 3; Python: `time.process_time` of its one run), the ratio, and
 //! the statistics of both (different random streams: compare them as
 //! samples of the same model); tribo runs in both `integrator.event_steps`
-//! modes (`in_step`, `exact`). Environment: `TRAVEL` (m, default 0.5),
+//! modes (`in_step`, `exact`) with ROS2 and with `in_step` and ROS34PW2
+//! (`integrator.method`). Environment: `TRAVEL` (m, default 0.5),
 //! `REPEATS`, `PYTHON` (default /usr/bin/python3).
 //! Run: `cargo bench --bench scipy_reference`.
 
@@ -16,7 +17,7 @@ use std::process::Command;
 use std::time::Instant;
 use tribo::curves::eval::CurveTable;
 use tribo::curves::CurveLibrary;
-use tribo::dynamics::{simulate, EventSteps, SimConfig};
+use tribo::dynamics::{simulate, EventSteps, Method, SimConfig};
 
 fn thread_cpu_time_s() -> f64 {
     std::fs::read_to_string("/proc/thread-self/schedstat")
@@ -40,12 +41,18 @@ fn main() {
     let lib_path = root.join("results/example-particle/library.json");
     let lib = CurveLibrary::load(&lib_path).expect("shipped library");
     let table = CurveTable::new(&lib, "shipped library").expect("table");
-    // tribo in both `integrator.event_steps` modes (in_step first: the default).
+    // tribo in both `integrator.event_steps` modes (in_step first: the
+    // default) and with the third-order method.
     let mut tribo_cpu = Vec::new();
-    for events in [EventSteps::InStep, EventSteps::Exact] {
+    for (events, method) in [
+        (EventSteps::InStep, Method::Ros2),
+        (EventSteps::Exact, Method::Ros2),
+        (EventSteps::InStep, Method::Ros34pw2),
+    ] {
         let mut cfg = SimConfig {
             travel_m: travel,
             event_steps: events,
+            method,
             ..Default::default()
         };
         cfg.effects.particle_histories = false;
@@ -83,10 +90,11 @@ fn main() {
             );
         }
         println!(
-            "tribo ({}):  CPU {tr_cpu:.3} s (median of {repeats}), wall {tr_wall:.3} s; {} steps, \
-             {} flips ({} in a step), {} rhs evaluations; mean F_N/F_g {mean:.5}, std {fs:.4}, \
-             h0 mean {:.4} mm, std {:.1} µm",
+            "tribo ({}, {}):  CPU {tr_cpu:.3} s (median of {repeats}), wall {tr_wall:.3} s; {} \
+             steps, {} flips ({} in a step), {} rhs evaluations; mean F_N/F_g {mean:.5}, std \
+             {fs:.4}, h0 mean {:.4} mm, std {:.1} µm",
             events.name(),
+            method.name(),
             c.steps_accepted,
             c.contact_onsets + c.contact_releases,
             c.flips_in_step,
@@ -94,7 +102,7 @@ fn main() {
             hm * 1e3,
             hs * 1e6
         );
-        tribo_cpu.push((events, tr_cpu));
+        tribo_cpu.push((events, method, tr_cpu));
     }
     let out = Command::new(&python)
         .arg(root.join("scripts/scipy_reference.py"))
@@ -123,10 +131,11 @@ fn main() {
         v["h0_mean_mm"].as_f64().unwrap_or(f64::NAN),
         v["h0_std_um"].as_f64().unwrap_or(f64::NAN)
     );
-    for (events, tr_cpu) in tribo_cpu {
+    for (events, method, tr_cpu) in tribo_cpu {
         println!(
-            "ratio scipy / tribo {} (CPU): {:.0}×",
+            "ratio scipy / tribo {}, {} (CPU): {:.0}×",
             events.name(),
+            method.name(),
             py_cpu / tr_cpu
         );
     }

@@ -5,6 +5,7 @@
 // `!(x > 0.0)` is used on purpose: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use super::integrator::Method;
 use super::DynamicsError;
 use crate::ranges;
 use serde::{Deserialize, Serialize};
@@ -184,6 +185,9 @@ pub struct SimConfig {
     pub max_step_s: Option<f64>,
     /// How contact flips and far re-entries meet the steps.
     pub event_steps: EventSteps,
+    /// The W-method of the integrator.
+    #[serde(skip_serializing_if = "is_ros2")]
+    pub method: Method,
     /// The switchable effects.
     pub effects: Effects,
     /// Thresholds of the sanity flags in the summary.
@@ -199,6 +203,10 @@ pub struct SimConfig {
 
 fn is_one(k: &usize) -> bool {
     *k == 1
+}
+
+fn is_ros2(m: &Method) -> bool {
+    *m == Method::Ros2
 }
 
 /// A prescribed initial particle state (for [`super::sim::simulate_with`]).
@@ -240,6 +248,7 @@ impl Default for SimConfig {
             settle_travel_m: 0.0,
             max_step_s: None,
             event_steps: EventSteps::InStep,
+            method: Method::Ros2,
             effects: Effects::default(),
             sanity: SanityLimits::default(),
             sample_size: 1,

@@ -5,7 +5,8 @@
 //!   [`Effects`] (switchable model effects).
 //! * [`tribometer`]: disc kinematics, footprint, chamfers, gap height.
 //! * [`particles`]: particle sampling (Eq. 4) and per-particle state.
-//! * [`integrator`]: the ROS2 W-method step (L-stable, embedded error estimate).
+//! * [`integrator`]: the W-method steps, ROS2 (default) and ROS34PW2 (L-stable,
+//!   embedded error estimate).
 //! * [`sim`]: the event-driven simulation ([`simulate`]).
 //! * [`output`]: time series, per-particle histories, summary, plot, and
 //!   the topography tracks ([`output::tracks`]).
@@ -79,6 +80,7 @@ pub mod sim;
 pub mod tribometer;
 
 pub use config::{Effects, EventSteps, InitialParticle, InletHoldLoad, SanityLimits, SimConfig};
+pub use integrator::Method;
 pub use sim::{
     assign_kinds, simulate, simulate_mixture, simulate_with, KindResult, MixtureResult,
     ParticleKind, SimResult,

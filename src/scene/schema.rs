@@ -582,6 +582,14 @@ pub struct IntegratorSpec {
     /// (default: a flip is applied inside the step, the cost follows the
     /// particles at the footprint) or `"exact"` (every flip ends a step).
     pub event_steps: crate::dynamics::EventSteps,
+    /// The W-method: `"ros2"` (default: two stages, order 2) or
+    /// `"ros34pw2"` (four stages, order 3, docs/model.md §2.2).
+    #[serde(skip_serializing_if = "is_ros2")]
+    pub method: crate::dynamics::Method,
+}
+
+fn is_ros2(m: &crate::dynamics::Method) -> bool {
+    *m == crate::dynamics::Method::Ros2
 }
 
 fn is_one(k: &usize) -> bool {
@@ -599,6 +607,7 @@ impl Default for IntegratorSpec {
             history_stride: d.history_stride,
             sample_size: d.sample_size,
             event_steps: d.event_steps,
+            method: d.method,
         }
     }
 }

@@ -39,6 +39,7 @@ impl Scene {
             settle_travel_m: o.settle_travel_m,
             max_step_s: i.max_step_s,
             event_steps: i.event_steps,
+            method: i.method,
             effects: crate::dynamics::Effects {
                 load_unload_weighting: e.contains(Effect::LoadUnload),
                 rolling: e.contains(Effect::Rolling),

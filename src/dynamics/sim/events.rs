@@ -3,7 +3,7 @@
 
 use super::model::{local_gap_m, next_positional, Linearisation, Model, PendingFlip, PendingPhi};
 use super::{error_norm, switch_threshold_m, EVENT_TOL_M};
-use crate::dynamics::integrator::{hermite, ros2_step, Ros2Work};
+use crate::dynamics::integrator::{hermite, StepWork};
 use crate::dynamics::particles::Motion;
 
 /// The two ends of an accepted step: the data of its cubic Hermite
@@ -100,11 +100,12 @@ fn hermite_min(tau_s: f64, z0: f64, v0: f64, z1: f64, v1: f64) -> f64 {
 }
 
 impl Model<'_> {
-    /// One ROS2 trial step of size `tau_s` from `(t, y)`: writes `y1` and
-    /// the error estimate `err`, returns the scaled error norm (≤ 1: accept).
+    /// One trial step of the configured method of size `tau_s` from
+    /// `(t, y)`: writes `y1` and the error estimate `err`, returns the
+    /// scaled error norm (≤ 1: accept).
     ///
     /// The step is taken on the awake particles; if the z2 it visits (the
-    /// stage value and the interpolant over the step, with a relative
+    /// stage values and the interpolant over the step, with a relative
     /// rounding margin) reaches an asleep particle's zero-force height,
     /// those particles are woken (patching `f0`, `lin0`) and the step is
     /// retaken, so the accepted step is the one all particles would give.
@@ -116,27 +117,26 @@ impl Model<'_> {
         y: &[f64],
         f0: &mut [f64],
         lin0: &mut Linearisation,
-        work: &mut Ros2Work,
+        work: &mut StepWork,
         y1: &mut [f64],
         err: &mut [f64],
     ) -> f64 {
         loop {
             let idx = std::mem::take(&mut self.state_idx);
-            ros2_step(
+            work.step(
                 t,
                 tau_s,
                 &idx,
                 y,
                 f0,
                 &lin0.jac,
-                work,
                 y1,
                 err,
-                |tt, yy, dd| self.stage_rhs(tt, yy, dd),
+                |s, tt, yy, dd| self.stage_rhs(s, tt, yy, dd),
             );
             self.state_idx = idx;
             let z_low = || {
-                let z = hermite_min(tau_s, y[0], y[1], y1[0], y1[1]).min(work.stage_z2_m());
+                let z = hermite_min(tau_s, y[0], y[1], y1[0], y1[1]).min(work.stage_z2_min_m());
                 z - (1e-9 * z.abs() + 1e-12)
             };
             if self.free_positional {

@@ -5,7 +5,8 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::config::{EventSteps, InitialParticle, SimConfig};
-use super::integrator::Ros2Work;
+use super::integrator::Method;
+use super::integrator::StepWork;
 use super::particles::{
     draw_rotation, sample_radius_eq4, sample_theta_eq4, Motion, ParticleState, Sector,
 };
@@ -508,7 +509,9 @@ pub fn simulate_mixture(
         transit_in: Vec::new(),
         in_step_block_t_s: f64::INFINITY,
         last_z_low_m: f64::NEG_INFINITY,
-        stage: model::StageTerms::new(cfg.event_steps == EventSteps::InStep),
+        stage: (0..cfg.method.stage_evaluations())
+            .map(|_| model::StageTerms::new(cfg.event_steps == EventSteps::InStep))
+            .collect(),
         pending: Vec::with_capacity(n),
         c: Counters {
             min_step_s: f64::INFINITY,
@@ -619,7 +622,7 @@ pub fn simulate_mixture(
     let mut f1 = vec![0.0; dim];
     let mut y1 = vec![0.0; dim];
     let mut err = vec![0.0; dim];
-    let mut work = Ros2Work::new(dim);
+    let mut work = StepWork::new(cfg.method, dim);
     let mut t = 0.0_f64;
     model.rhs(t, &y, &mut f0, Some(&mut lin0));
 
@@ -672,7 +675,7 @@ pub fn simulate_mixture(
         );
         if !(e <= 1.0) {
             model.c.steps_rejected += 1;
-            tau = step * reject_factor(e);
+            tau = step * reject_factor(cfg.method, e);
             continue;
         }
         let t1 = if hits_end {
@@ -699,7 +702,7 @@ pub fn simulate_mixture(
             &mut events,
         );
         let first = earliest(&events);
-        let mut tau_prop = step * (0.9 / e.max(1e-10).sqrt()).clamp(0.2, 5.0);
+        let mut tau_prop = step * cfg.method.step_factor(e);
         let mut flip_at_end = first.map(|(_, k)| k);
         if let Some((te, k)) = first {
             if te - t <= 1e-13 * (1.0 + t) {
@@ -725,13 +728,13 @@ pub fn simulate_mixture(
                 };
                 match retake_in_step(&mut model, t, step, t1, &y, &mut bufs, &mut events) {
                     Retake::Accepted(e2) => {
-                        tau_prop = step * (0.9 / e2.max(1e-10).sqrt()).clamp(0.2, 5.0);
+                        tau_prop = step * cfg.method.step_factor(e2);
                         to_event = false;
                         flip_at_end = None;
                     }
                     Retake::Rejected(e2) => {
                         model.c.steps_rejected += 1;
-                        tau = step * reject_factor(e2);
+                        tau = step * reject_factor(cfg.method, e2);
                         continue;
                     }
                     Retake::EndsAtEvent => {}
@@ -857,9 +860,9 @@ fn check_above_disc(t: f64, y: &[f64], config: &SimConfig) -> Result<(), Dynamic
 }
 
 /// The step-size factor after a rejected step with error norm `e`.
-fn reject_factor(e: f64) -> f64 {
+fn reject_factor(method: Method, e: f64) -> f64 {
     if e.is_finite() {
-        (0.9 / e.sqrt()).clamp(0.2, 1.0)
+        method.step_factor(e).min(1.0)
     } else {
         0.2
     }
@@ -897,7 +900,7 @@ fn earliest(events: &[(f64, usize)]) -> Option<(f64, usize)> {
 struct StepBuffers<'b> {
     f0: &'b mut Vec<f64>,
     lin0: &'b mut Linearisation,
-    work: &'b mut Ros2Work,
+    work: &'b mut StepWork,
     y1: &'b mut Vec<f64>,
     err: &'b mut Vec<f64>,
     f1: &'b mut Vec<f64>,
@@ -1202,10 +1205,10 @@ mod tests {
         assert!((d - load_weight_eq2(v, s).1).abs() < 1e-6);
     }
 
-    /// A retake with flips inside the step reuses the second-stage terms
-    /// of the particles without a flip (`model::StageTerms`): the run is
-    /// the one with every stage evaluated in full, number for number, with
-    /// fewer particle force evaluations.
+    /// A retake with flips inside the step reuses the stage terms of the
+    /// particles without a flip (`model::StageTerms`): the run is the one
+    /// with every stage evaluated in full, number for number, with fewer
+    /// particle force evaluations (both methods).
     #[test]
     fn kept_stage_terms_reproduce_full_stages_bit_for_bit() {
         let lib = crate::curves::analytic::ellipsoid_library(
@@ -1216,41 +1219,44 @@ mod tests {
         )
         .unwrap();
         let table = CurveTable::new(&lib, "analytic ellipsoid").unwrap();
-        let mut cfg = SimConfig {
-            n_particles: 200,
-            travel_m: 0.03,
-            h0_initial_m: 1.2e-3,
-            event_steps: EventSteps::InStep,
-            ..Default::default()
-        };
-        cfg.effects.particle_histories = false;
-        let kept = simulate(&cfg, &table).unwrap();
-        model::FULL_STAGES.with(|f| f.set(true));
-        let full = simulate(&cfg, &table);
-        model::FULL_STAGES.with(|f| f.set(false));
-        let full = full.unwrap();
-        let (a, b) = (&kept.counters, &full.counters);
-        assert!(a.flips_in_step > 100, "{a:?}");
-        assert!(
-            a.particle_force_evaluations < b.particle_force_evaluations,
-            "{} vs {}",
-            a.particle_force_evaluations,
-            b.particle_force_evaluations
-        );
-        let cost_free = |c: &Counters| Counters {
-            particle_force_evaluations: 0,
-            grain_force_evaluations: 0,
-            loaded_force_evaluations: 0,
-            extrapolated_evaluations: 0,
-            ..c.clone()
-        };
-        assert_eq!(cost_free(a), cost_free(b));
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        let (ta, tb) = (&kept.timeseries, &full.timeseries);
-        assert_eq!(bits(&ta.h0_m), bits(&tb.h0_m));
-        assert_eq!(bits(&ta.fn_n), bits(&tb.fn_n));
-        assert_eq!(bits(&ta.impulse_n_s), bits(&tb.impulse_n_s));
-        assert_eq!(ta.n_loaded, tb.n_loaded);
+        for method in [Method::Ros2, Method::Ros34pw2] {
+            let mut cfg = SimConfig {
+                n_particles: 200,
+                travel_m: 0.03,
+                h0_initial_m: 1.2e-3,
+                event_steps: EventSteps::InStep,
+                method,
+                ..Default::default()
+            };
+            cfg.effects.particle_histories = false;
+            let kept = simulate(&cfg, &table).unwrap();
+            model::FULL_STAGES.with(|f| f.set(true));
+            let full = simulate(&cfg, &table);
+            model::FULL_STAGES.with(|f| f.set(false));
+            let full = full.unwrap();
+            let (a, b) = (&kept.counters, &full.counters);
+            assert!(a.flips_in_step > 100, "{method:?}: {a:?}");
+            assert!(
+                a.particle_force_evaluations < b.particle_force_evaluations,
+                "{method:?}: {} vs {}",
+                a.particle_force_evaluations,
+                b.particle_force_evaluations
+            );
+            let cost_free = |c: &Counters| Counters {
+                particle_force_evaluations: 0,
+                grain_force_evaluations: 0,
+                loaded_force_evaluations: 0,
+                extrapolated_evaluations: 0,
+                ..c.clone()
+            };
+            assert_eq!(cost_free(a), cost_free(b), "{method:?}");
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let (ta, tb) = (&kept.timeseries, &full.timeseries);
+            assert_eq!(bits(&ta.h0_m), bits(&tb.h0_m));
+            assert_eq!(bits(&ta.fn_n), bits(&tb.fn_n));
+            assert_eq!(bits(&ta.impulse_n_s), bits(&tb.impulse_n_s));
+            assert_eq!(ta.n_loaded, tb.n_loaded);
+        }
     }
 
     #[test]

@@ -362,19 +362,22 @@ pub(super) struct Model<'a> {
     pub(super) last_z_low_m: f64,
     /// The particles with a pending flip in the step being taken.
     pub(super) pending: Vec<usize>,
-    /// The terms of the last trial step's second stage (`EventSteps::InStep`).
-    pub(super) stage: StageTerms,
+    /// The terms of the last trial step's stages after the first, one per
+    /// stage evaluation of the method (`EventSteps::InStep`).
+    pub(super) stage: Vec<StageTerms>,
     pub(super) c: Counters,
 }
 
-/// The per-particle terms of the last trial step's second-stage
-/// right-hand side, kept with `EventSteps::InStep`. A retake of the step
-/// with flips inside it (`retake_in_step`) starts from the same state, f
-/// and Jacobian, so its second stage lies at the same point (t, z2, ż2):
-/// there only the particles with a pending flip change their force, and
-/// the other particles' terms are taken from here instead of evaluating
-/// them again. The sums are formed in the same order from the same terms,
-/// so the stage is the one a full evaluation gives, number for number.
+/// The per-particle terms of one stage's right-hand side in the last trial
+/// step, kept with `EventSteps::InStep`. A retake of the step with flips
+/// inside it (`retake_in_step`) starts from the same state, f and
+/// Jacobian, so its second stage lies at the same point (t, z2, ż2): there
+/// only the particles with a pending flip change their force, and the
+/// other particles' terms are taken from here instead of evaluating them
+/// again. A later stage (ROS34PW2) is reused when its point is the same,
+/// which the key checks. The sums are formed in the same order from the
+/// same terms, so the stage is the one a full evaluation gives, number for
+/// number.
 #[derive(Debug, Default)]
 pub(super) struct StageTerms {
     /// Whether the terms are kept (`EventSteps::InStep`).
@@ -947,15 +950,16 @@ impl<'a> Model<'a> {
         dy: &mut [f64],
         lin: Option<&mut Linearisation>,
     ) {
-        self.rhs_terms(t, y, dy, lin, false);
+        self.rhs_terms(t, y, dy, lin, None);
     }
 
-    /// [`Self::rhs`] at the second stage of a trial step: with
-    /// `EventSteps::InStep` the terms are kept, and while flips are pending
-    /// the kept terms of the particles without one are reused at the same
-    /// (t, z2, ż2, Φ_k).
-    pub(super) fn stage_rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
-        self.rhs_terms(t, y, dy, None, self.stage.keep);
+    /// [`Self::rhs`] at stage evaluation `stage` (0: the second stage) of a
+    /// trial step: with `EventSteps::InStep` the terms are kept per stage,
+    /// and while flips are pending the kept terms of the particles without
+    /// one are reused at the same (t, z2, ż2, Φ_k).
+    pub(super) fn stage_rhs(&mut self, stage: usize, t: f64, y: &[f64], dy: &mut [f64]) {
+        let keep = self.stage[stage].keep.then_some(stage);
+        self.rhs_terms(t, y, dy, None, keep);
     }
 
     fn rhs_terms(
@@ -964,7 +968,7 @@ impl<'a> Model<'a> {
         y: &[f64],
         dy: &mut [f64],
         mut lin: Option<&mut Linearisation>,
-        keep: bool,
+        keep: Option<usize>,
     ) {
         self.c.rhs_evaluations += 1;
         let (z2, v) = (y[0], y[1]);
@@ -973,16 +977,21 @@ impl<'a> Model<'a> {
         let n_held = self.held.len();
         let key = [t.to_bits(), z2.to_bits(), v.to_bits()];
         let rises_nonnegative = self.tri.full_rise_m() >= 0.0;
-        let reuse = keep && !self.pending.is_empty() && self.stage.key == Some(key);
+        let reuse =
+            keep.is_some_and(|s| !self.pending.is_empty() && self.stage[s].key == Some(key));
         // The kept terms to read (empty unless reused); the buffers are
         // swapped, not reallocated.
-        let mut old = std::mem::take(&mut self.stage.spare);
-        if reuse {
-            std::mem::swap(&mut old, &mut self.stage.terms);
-        }
-        if keep {
-            self.stage.key = Some(key);
-            self.stage.terms.clear();
+        let mut old = match keep {
+            Some(s) => std::mem::take(&mut self.stage[s].spare),
+            None => Vec::new(),
+        };
+        if let Some(s) = keep {
+            let st = &mut self.stage[s];
+            if reuse {
+                std::mem::swap(&mut old, &mut st.terms);
+            }
+            st.key = Some(key);
+            st.terms.clear();
         }
         for i in 0..n_active + n_held + self.transit_in.len() {
             // Held particles carry load too (module docs, "inlet hold").
@@ -1035,14 +1044,14 @@ impl<'a> Model<'a> {
                     p
                 }
             };
-            if keep {
+            if let Some(s) = keep {
                 let term = (!pending).then_some(StageTerm {
                     f_n: p.f_n,
                     df_dz: p.df_dz,
                     df_dv: p.df_dv,
                     phi_dot: p.phi_dot,
                 });
-                self.stage.terms.push((k, phi_bits, term));
+                self.stage[s].terms.push((k, phi_bits, term));
             }
             f_n += p.f_n;
             a += p.df_dz;
@@ -1057,8 +1066,10 @@ impl<'a> Model<'a> {
         dy[0] = zdot;
         dy[1] = vdot;
         dy[2] = f_n;
-        old.clear();
-        self.stage.spare = old;
+        if let Some(s) = keep {
+            old.clear();
+            self.stage[s].spare = old;
+        }
         if let Some(Linearisation { jac: j, .. }) = lin {
             j.dacc_dz_per_s2 = a / self.m2;
             j.dacc_dv_per_s = b / self.m2;
