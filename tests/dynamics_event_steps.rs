@@ -9,7 +9,7 @@ mod convergence_common;
 use convergence_common::{ellipsoid, max_abs_diff, mean, Study};
 use tribo::curves::eval::CurveTable;
 use tribo::dynamics::{
-    simulate, simulate_mixture, simulate_with, EventSteps, InitialParticle, ParticleKind,
+    simulate, simulate_mixture, simulate_with, EventSteps, InitialParticle, Method, ParticleKind,
     SimConfig, SimResult,
 };
 use tribo::particle::size::SizeDistribution;
@@ -54,6 +54,11 @@ fn five_config(n: usize, rtol: f64, events: EventSteps) -> SimConfig {
 /// Five ellipsoids under the flat face (no re-entry within the horizon):
 /// the specimen falls on them, they roll, lift it and release.
 fn five(t: &CurveTable, rtol: f64, events: EventSteps) -> SimResult {
+    five_by(t, rtol, events, Method::Ros2)
+}
+
+/// [`five`] with the integrator `method`.
+fn five_by(t: &CurveTable, rtol: f64, events: EventSteps, method: Method) -> SimResult {
     let init: Vec<InitialParticle> = FIVE
         .into_iter()
         .map(|(rho_m, theta_rad, (a, b, g))| InitialParticle {
@@ -62,7 +67,69 @@ fn five(t: &CurveTable, rtol: f64, events: EventSteps) -> SimResult {
             rot_body_to_world: rot(a, b, g),
         })
         .collect();
-    simulate_with(&five_config(init.len(), rtol, events), t, &init).unwrap()
+    let cfg = SimConfig {
+        method,
+        ..five_config(init.len(), rtol, events)
+    };
+    simulate_with(&cfg, t, &init).unwrap()
+}
+
+/// Both integrator methods (`integrator.method`) on the five-ellipsoid
+/// horizon against one tight reference (ROS2, `exact`, rtol 1e-9): the
+/// two methods agree at the tight tolerance, ROS34PW2 with `in_step`
+/// converges to it like ROS2 (a factor 2 per decade of rtol, below 10 nm
+/// at 1e-7), and both keep the linear invariant m2·ż2 − Q + m2·g·t (the
+/// momentum balance from Q) to round-off. The errors, steps and
+/// right-hand sides per method are printed (docs/validation/scaling.md).
+#[test]
+fn both_methods_converge_to_one_reference_and_keep_the_invariant() {
+    let lib = ellipsoid();
+    let t = CurveTable::new(&lib, "analytic").unwrap();
+    let reference = five_by(&t, 1e-9, EventSteps::Exact, Method::Ros2);
+    let tr = &reference.timeseries;
+    let tight = five_by(&t, 1e-9, EventSteps::Exact, Method::Ros34pw2);
+    let d_tight = max_abs_diff(&tight.timeseries.h0_m, &tr.h0_m);
+    println!(
+        "rtol 1e-9 exact: ROS34PW2 vs ROS2 max |Δh0| {d_tight:.3e} m; steps {} vs {}, rhs {} vs {}",
+        tight.counters.steps_accepted,
+        reference.counters.steps_accepted,
+        tight.counters.rhs_evaluations,
+        reference.counters.rhs_evaluations
+    );
+    assert!(d_tight < 1e-9, "{d_tight:e}");
+    let rtols = [1e-4, 1e-5, 1e-6, 1e-7];
+    for method in [Method::Ros2, Method::Ros34pw2] {
+        let mut errs = Vec::new();
+        for rtol in rtols {
+            let r = five_by(&t, rtol, EventSteps::InStep, method);
+            let ts = &r.timeseries;
+            let e_h = max_abs_diff(&ts.h0_m, &tr.h0_m);
+            let d_mean_h = (mean(&ts.h0_m) - mean(&tr.h0_m)).abs();
+            let d_mean_f = (mean(&ts.fn_n) - mean(&tr.fn_n)).abs();
+            let c = &r.counters;
+            println!(
+                "{} rtol {rtol:e}: max |Δh0| {e_h:.3e} m, |Δ mean h0| {d_mean_h:.3e} m, \
+                 |Δ mean F_N| {d_mean_f:.3e} N; steps {} (+{} rejected), rhs {}, particle \
+                 evaluations {}; momentum error {:.1e}",
+                method.name(),
+                c.steps_accepted,
+                c.steps_rejected,
+                c.rhs_evaluations,
+                c.particle_force_evaluations,
+                r.momentum.relative_error
+            );
+            assert!(
+                r.momentum.relative_error < 1e-9,
+                "{method:?} rtol {rtol:e}: {:?}",
+                r.momentum
+            );
+            errs.push(e_h);
+        }
+        for w in errs.windows(2) {
+            assert!(w[1] < 0.5 * w[0], "{method:?}: max |Δh0| per rtol {errs:?}");
+        }
+        assert!(errs[3] < 1e-8, "{method:?}: max |Δh0| per rtol {errs:?}");
+    }
 }
 
 #[test]
