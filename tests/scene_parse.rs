@@ -240,6 +240,40 @@ fn interpolation_key_and_defaults() {
 }
 
 #[test]
+fn method_key_defaults_reads_back_and_names_a_bad_value() {
+    use tribo::dynamics::Method;
+    let base = "effects = []\n";
+    let s = Scene::parse(base, "t", "t").unwrap();
+    assert_eq!(s.integrator.method, Method::Ros2);
+    assert_eq!(s.sim_config().method, Method::Ros2);
+    // The default is not written (records of ROS2 scenes stay as they were).
+    assert!(!s.to_toml_string().contains("method"));
+    let s = Scene::parse(
+        &format!("{base}[integrator]\nmethod = \"ros34pw2\"\n"),
+        "t",
+        "t",
+    )
+    .unwrap();
+    assert_eq!(s.sim_config().method, Method::Ros34pw2);
+    let text = s.to_toml_string();
+    assert!(text.contains("method = \"ros34pw2\""), "{text}");
+    let back = Scene::parse(&text, "t", "t").unwrap();
+    assert_eq!(back.integrator.method, Method::Ros34pw2);
+    assert_eq!(s.to_json()["integrator"]["method"], "ros34pw2");
+    let e = Scene::parse(
+        &format!("{base}[integrator]\nmethod = \"rk4\"\n"),
+        "scene.toml",
+        "t",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("scene.toml:3:") && e.contains("rk4") && e.contains("ros34pw2"),
+        "{e}"
+    );
+}
+
+#[test]
 fn event_steps_key_defaults_reads_back_and_names_a_bad_value() {
     use tribo::dynamics::EventSteps;
     let base = "effects = []\n";
