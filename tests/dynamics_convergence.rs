@@ -8,7 +8,7 @@
 use nalgebra::Vector3;
 use tribo::curves::{analytic, eval::CurveTable, CurveLibrary};
 use tribo::dynamics::tribometer::Tribometer;
-use tribo::dynamics::{output, simulate, simulate_with, InitialParticle, SimConfig};
+use tribo::dynamics::{output, simulate, simulate_with, InitialParticle, Method, SimConfig};
 
 fn ellipsoid() -> CurveLibrary {
     analytic::ellipsoid_library(1.06e-3, 1.6e-3, 2.45e-3, &analytic::default_force_grid_n())
@@ -273,18 +273,27 @@ const SWITCH_BAND_M: f64 = 2e-6;
 ///   error), and some rolling particles reach a clearance > 0.8·B (the
 ///   band is used: a smaller band fails here, a larger one above).
 ///
-/// Checked at a loose and the default tolerance over test 1's first
-/// 0.06 m, with the settling impact and hundreds of contact flips.
+/// Checked over test 1's first 0.06 m, with the settling impact and
+/// hundreds of contact flips: ROS2 at a loose and the default tolerance,
+/// ROS34PW2 at the tight ones it is for (at 1e-4 and 1e-5 its steps are
+/// long enough to miss some releases inside them: a rolling particle
+/// then reaches 1.3–1.6·B; docs/validation/scaling.md).
 #[test]
 fn carried_particles_stay_within_the_switching_band() {
     let band_m = SWITCH_BAND_M;
     let lib = ellipsoid();
     let t = CurveTable::new(&lib, "analytic").unwrap();
-    for rtol in [1e-4, 1e-5] {
+    for (method, rtol) in [
+        (Method::Ros2, 1e-4),
+        (Method::Ros2, 1e-5),
+        (Method::Ros34pw2, 1e-6),
+        (Method::Ros34pw2, 1e-7),
+    ] {
         let cfg = SimConfig {
             rtol,
             travel_m: 0.06,
             history_stride: 1,
+            method,
             ..Default::default()
         };
         let tri = Tribometer::new(&cfg);
@@ -312,7 +321,7 @@ fn carried_particles_stay_within_the_switching_band() {
                 max_rolling_clearance = max_rolling_clearance.max(clearance);
                 assert!(
                     clearance <= 1.05 * band_m,
-                    "rtol {rtol:e}: particle {} at t = {} s rolls with clearance {clearance:e} m > B = {band_m:e} m",
+                    "{method:?} rtol {rtol:e}: particle {} at t = {} s rolls with clearance {clearance:e} m > B = {band_m:e} m",
                     s.particle,
                     s.t_s
                 );
@@ -333,9 +342,10 @@ fn carried_particles_stay_within_the_switching_band() {
             );
         }
         println!(
-            "rtol {rtol:e}: {rolling_loaded} loaded and {rolling_free} force-free rolling samples \
+            "{} rtol {rtol:e}: {rolling_loaded} loaded and {rolling_free} force-free rolling samples \
              (largest clearance {:.3}·B), {carried_loaded} loaded carried samples, \
              worst F_load/F(0.15 µm) = {worst:.3}",
+            method.name(),
             max_rolling_clearance / band_m
         );
         assert!(rolling_loaded > 1000);
