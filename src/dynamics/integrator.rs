@@ -91,7 +91,7 @@ impl Method {
 }
 
 /// γ of ROS2.
-pub const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 
 /// Jacobian approximation with the structure of the dynamics system.
 #[derive(Debug, Clone, Default)]
@@ -249,8 +249,7 @@ impl Transformed {
 /// Work buffers of one step of a [`Method`].
 #[derive(Debug, Clone)]
 pub struct StepWork {
-    method: Method,
-    /// The transformed tableau of a four-stage method.
+    /// The transformed tableau of a four-stage method (None: ROS2).
     w: Option<Transformed>,
     /// The stage vectors.
     k: Vec<Vec<f64>>,
@@ -266,17 +265,11 @@ impl StepWork {
             Method::Ros34pw2 => (Some(Transformed::new(&ROS34PW2)), 4),
         };
         StepWork {
-            method,
             w,
             k: vec![vec![0.0; n]; stages],
             ytmp: vec![0.0; n],
             z2_low_m: f64::INFINITY,
         }
-    }
-
-    /// The method of the buffers.
-    pub fn method(&self) -> Method {
-        self.method
     }
 
     /// The smallest z2 (component 0) of the stage arguments of the last
