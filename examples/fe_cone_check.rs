@@ -15,14 +15,20 @@
 //! cargo run --release --example fe_cone_check -- [--slope 0.358]
 //!     [--levels draft,standard,fine] [--bodies copper,steel] [--axisym-levels 0,1,2]
 //!     [--ccx] [--out results/reference/cone-check.json] [--work DIR] [--plan-only]
+//!     [--kinematics small|finite] [--ccx-axi-levels 0,1]
 //! ```
+//! With `--ccx-axi-levels` a CalculiX axisymmetric ladder of the cone runs
+//! too (small strain: checked against the FreeFEM one; finite strain
+//! (NLGEOM): the reference of the finite-strain 3-D jobs, which press a
+//! 64-facet pyramid inscribed in the cone as hull planes on mesh bands).
 
 use clap::Parser;
 use serde::Serialize;
 use std::path::PathBuf;
 use tribo::fe::backend::run_job_blocking;
-use tribo::fe::calculix::CcxKinematics;
+use tribo::fe::calculix::{run_blocking, AxiSphereModel, CcxKinematics};
 use tribo::fe::calculix3d::{run_3d_blocking, Indent3dModel, RigidIndenter};
+use tribo::fe::job::{HullPlanes, Kinematics};
 use tribo::fe::levels::AccuracyLevel;
 use tribo::fe::manifest::Body;
 use tribo::fe::prepare::plan_job_for_surface;
@@ -67,6 +73,35 @@ struct Args {
     /// Print the planned 3-D jobs, run nothing.
     #[arg(long, default_value_t = false)]
     plan_only: bool,
+    /// Kinematics of the 3-D dolfinx jobs and of the CalculiX axisymmetric
+    /// ladder: small, or finite (the 3-D job presses a 64-facet pyramid
+    /// inscribed in the cone as hull planes, on mesh bands, as a finite-strain
+    /// vertex job of fe-prepare does).
+    #[arg(long, default_value = "small")]
+    kinematics: Kinematics,
+    /// Levels of a CalculiX axisymmetric ladder of the cone (CAX8, element
+    /// size 8 µm·2^−level at the tip) at `--kinematics`; with finite strain
+    /// its last level is the reference.
+    #[arg(long, value_delimiter = ',')]
+    ccx_axi_levels: Vec<u32>,
+}
+
+/// Facets of the pyramid that stands for the cone in finite-strain 3-D jobs.
+const PYRAMID_FACETS: usize = 64;
+
+/// The cone H = s·r as the planes of a regular pyramid of `n` facets
+/// inscribed in it (H_pyramid = s·r·cos(φ − φ_k) ≥ s·r·cos(π/n)).
+fn pyramid_planes(slope: f64, n: usize, smoothing_m: f64) -> HullPlanes {
+    let planes = (0..n)
+        .map(|k| {
+            let phi = 2.0 * std::f64::consts::PI * (k as f64 + 0.5) / n as f64;
+            [slope * phi.cos(), slope * phi.sin(), 0.0]
+        })
+        .collect();
+    HullPlanes {
+        planes,
+        smoothing_m,
+    }
 }
 
 const PROBE_FORCES_N: [f64; 4] = [1.0, 10.0, 30.0, 100.0];
@@ -197,6 +232,41 @@ fn main() -> anyhow::Result<()> {
             a.slope * (a.force_target / (2.8 * sy * std::f64::consts::PI)).sqrt() * 1e3;
         let mut curves = Vec::new();
         if !a.plan_only {
+            let ccx_kin = match a.kinematics {
+                Kinematics::Small => CcxKinematics::Small,
+                Kinematics::Finite => CcxKinematics::Finite,
+            };
+            for &level in &a.ccx_axi_levels {
+                let m = AxiSphereModel::cone_reference(
+                    material,
+                    ccx_kin,
+                    a.slope,
+                    1.5 * d_target_mm,
+                    level,
+                    0.008,
+                );
+                let dir = work.join(format!(
+                    "{body_name}-ccx-axi-{}-L{level}",
+                    a.kinematics.as_str()
+                ));
+                let r = run_blocking(&m, &dir)?;
+                eprintln!(
+                    "{body_name} CalculiX axisymmetric {} level {level}: completed {}, {} increments, {:.0} CPU-s",
+                    a.kinematics.as_str(),
+                    r.completed,
+                    r.increments,
+                    r.cpu_s
+                );
+                curves.push(curve_row(
+                    format!(
+                        "axisymmetric CalculiX {} level {level}",
+                        a.kinematics.as_str()
+                    ),
+                    None,
+                    r.cpu_s,
+                    r.curve,
+                ));
+            }
             for &level in &a.axisym_levels {
                 let run = AxisymRun {
                     material,
@@ -224,7 +294,7 @@ fn main() -> anyhow::Result<()> {
         }
         for &level in &a.levels {
             let label = format!("cone s={} {body_name} {level}", a.slope);
-            let plan = plan_job_for_surface(
+            let mut plan = plan_job_for_surface(
                 |half, n| cone_height_field(a.slope, half, n),
                 1e-3,
                 0.0,
@@ -233,6 +303,17 @@ fn main() -> anyhow::Result<()> {
                 a.force_target,
                 label.clone(),
             );
+            if a.kinematics == Kinematics::Finite {
+                let job = &mut plan.input;
+                job.control.kinematics = Kinematics::Finite;
+                job.control.mesh_bands =
+                    tribo::fe::bands::bands_needed(job.control.depth_max_m, job.mesh.h_fine_m);
+                job.hull_planes = Some(pyramid_planes(
+                    a.slope,
+                    PYRAMID_FACETS,
+                    tribo::fe::prepare::HULL_SMOOTHING_PER_H_FINE * job.mesh.h_fine_m,
+                ));
+            }
             let m = &plan.input.mesh;
             eprintln!(
                 "{label}: h_fine {:.4} mm, grading {}, block {:.2} mm, field {} points over ±{:.3} mm, depth limit {:.3} mm",
@@ -261,7 +342,16 @@ fn main() -> anyhow::Result<()> {
                     out.solver_cpu_s
                 );
                 curves.push(curve_row(
-                    format!("{level} ({}, 3-D, the route's mesh)", a.solver),
+                    format!(
+                        "{level} ({}, 3-D, {}, the route's mesh{})",
+                        a.solver,
+                        a.kinematics.as_str(),
+                        if plan.input.control.mesh_bands > 1 {
+                            format!(", {} bands", plan.input.control.mesh_bands)
+                        } else {
+                            String::new()
+                        }
+                    ),
                     Some(out.dofs),
                     out.solver_cpu_s,
                     out.curve_mm(),
@@ -285,10 +375,11 @@ fn main() -> anyhow::Result<()> {
                 ));
             }
         }
-        if let Some(pos) = curves
-            .iter()
-            .rposition(|c| c.what.starts_with("axisymmetric"))
-        {
+        let reference = match a.kinematics {
+            Kinematics::Small => "axisymmetric FreeFEM",
+            Kinematics::Finite => "axisymmetric CalculiX",
+        };
+        if let Some(pos) = curves.iter().rposition(|c| c.what.starts_with(reference)) {
             let (ra, rf) = (curves[pos].approach_um.clone(), curves[pos].force_n.clone());
             for c in &mut curves {
                 c.approach_err = rel(&c.approach_um, &ra);
@@ -318,8 +409,12 @@ fn main() -> anyhow::Result<()> {
     if a.plan_only {
         return Ok(());
     }
+    let reference_name = match a.kinematics {
+        Kinematics::Small => "axisymmetric FreeFEM (small strain)",
+        Kinematics::Finite => "axisymmetric CalculiX (finite strain)",
+    };
     let out = serde_json::json!({
-        "what": "rigid sharp cone H = s·rho, small strain: the 3-D decks on the route's vertex-job meshes against the axisymmetric FreeFEM reference (last axisymmetric level)",
+        "what": format!("rigid sharp cone H = s·rho, {} strain: the 3-D decks on the route's vertex-job meshes against the last level of the {reference_name} ladder", a.kinematics.as_str()),
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "rows": rows,
     });

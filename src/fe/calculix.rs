@@ -133,6 +133,11 @@ pub struct AxiSphereModel {
     /// without the key holds CAX8R runs.
     #[serde(default = "CcxElement::reduced")]
     pub element: CcxElement,
+    /// A sharp rigid cone H = s·r of this slope s instead of the sphere
+    /// (`radius_mm` is then unused); its layer spans the graded zone with
+    /// elements of length h0. Absent in result files of sphere runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cone_slope: Option<f64>,
 }
 
 impl AxiSphereModel {
@@ -164,12 +169,52 @@ impl AxiSphereModel {
             penalty_factor: 2.0,
             element: CcxElement::Cax8,
             max_increment_per_depth: None,
+            cone_slope: None,
+        }
+    }
+
+    /// The reference model for a sharp cone H = `slope`·r pushed to
+    /// `depth_max_mm` at mesh level `level`, with the sphere reference's
+    /// rules for everything but the indenter and the graded zone, which is
+    /// 1.5 contact radii d_max/s wide (at least 10 h0).
+    pub fn cone_reference(
+        material: Material,
+        kinematics: CcxKinematics,
+        slope: f64,
+        depth_max_mm: f64,
+        level: u32,
+        h0_level0_mm: f64,
+    ) -> Self {
+        let f = 0.5f64.powi(level as i32);
+        let h0_mm = h0_level0_mm * f;
+        let zone_mm = (1.5 * depth_max_mm / slope).max(10.0 * h0_mm);
+        AxiSphereModel {
+            label: format!("cone-s{slope}-level{level}"),
+            radius_mm: f64::INFINITY,
+            h0_mm,
+            grading: 0.12 * f,
+            zone_mm,
+            block_mm: 4.0 * zone_mm,
+            cone_slope: Some(slope),
+            ..Self::reference(material, kinematics, 1.0, depth_max_mm, level)
+        }
+    }
+
+    /// The indenter as the deck's comment names it.
+    pub fn indenter_name(&self) -> String {
+        match self.cone_slope {
+            Some(s) => format!("cone H = {s}·r"),
+            None => format!("sphere R = {} mm", self.radius_mm),
         }
     }
 
     fn validate(&self) -> Result<(), CalculixError> {
+        let radius = match self.cone_slope {
+            Some(s) => ("cone_slope", s),
+            None => ("radius_mm", self.radius_mm),
+        };
         let pos = [
-            ("radius_mm", self.radius_mm),
+            radius,
             ("h0_mm", self.h0_mm),
             ("zone_mm", self.zone_mm),
             ("block_mm", self.block_mm),
@@ -189,7 +234,8 @@ impl AxiSphereModel {
                 self.grading
             )));
         }
-        if self.zone_mm >= self.block_mm || self.depth_max_mm >= 0.5 * self.radius_mm {
+        let too_deep = self.cone_slope.is_none() && self.depth_max_mm >= 0.5 * self.radius_mm;
+        if self.zone_mm >= self.block_mm || too_deep {
             return Err(CalculixError::Invalid(format!(
                 "need zone_mm < block_mm and depth_max_mm < radius_mm/2 (got {}, {}, {}, {})",
                 self.zone_mm, self.block_mm, self.depth_max_mm, self.radius_mm
@@ -378,27 +424,45 @@ pub fn mesh_text(m: &AxiSphereModel) -> (String, MeshStats) {
     let axis: Vec<usize> = (0..gy.len()).map(|j| node(0, j, &mut nodes)).collect();
     let n_block_nodes = nodes.len();
     let n_block = elems.len();
-    // sphere: lowest point at the origin, layer thickness t, arc up to 65°
-    let r = m.radius_mm;
-    let t = (0.05 * r).min(0.05);
-    let th_max = 65f64.to_radians();
-    let nseg = ((th_max * r / m.h0_mm).ceil() as usize).max(4);
-    let at = |rr: f64, a: f64| (rr * a.sin(), r - rr * a.cos());
+    // The rigid layer, lowest point at the origin. Sphere: thickness t, arc
+    // up to 65°, at(depth into the layer, angle). Cone: thickness t
+    // vertically, segments of length h0 across the graded zone,
+    // at(depth into the layer, r).
+    let (nseg, t, p_max) = match m.cone_slope {
+        None => {
+            let r = m.radius_mm;
+            let th_max = 65f64.to_radians();
+            let nseg = ((th_max * r / m.h0_mm).ceil() as usize).max(4);
+            (nseg, (0.05 * r).min(0.05), th_max)
+        }
+        Some(_) => (
+            ((m.zone_mm / m.h0_mm).ceil() as usize).max(4),
+            (10.0 * m.h0_mm).min(0.05),
+            m.zone_mm,
+        ),
+    };
+    let at = |into: f64, p: f64| match m.cone_slope {
+        None => {
+            let rr = m.radius_mm - into;
+            (rr * p.sin(), m.radius_mm - rr * p.cos())
+        }
+        Some(s) => (p, s * p + into),
+    };
     let mut ind = Vec::new();
     for s in 0..nseg {
-        let a0 = th_max * s as f64 / nseg as f64;
-        let a1 = th_max * (s + 1) as f64 / nseg as f64;
+        let a0 = p_max * s as f64 / nseg as f64;
+        let a1 = p_max * (s + 1) as f64 / nseg as f64;
         let am = 0.5 * (a0 + a1);
         let mut e = [0usize; 8];
         let pts = [
-            at(r, a0),
-            at(r, a1),
-            at(r - t, a1),
-            at(r - t, a0),
-            at(r, am),
-            at(r - 0.5 * t, a1),
-            at(r - t, am),
-            at(r - 0.5 * t, a0),
+            at(0.0, a0),
+            at(0.0, a1),
+            at(t, a1),
+            at(t, a0),
+            at(0.0, am),
+            at(0.5 * t, a1),
+            at(t, am),
+            at(0.5 * t, a0),
         ];
         for (k, p) in pts.iter().enumerate() {
             // shared nodes with the previous element: its corners 2, 3 and mid-side 6
@@ -517,7 +581,7 @@ pub fn write_job(m: &AxiSphereModel, dir: &Path) -> Result<(Command, MeshStats),
     ctx.insert("zone_mm", &m.zone_mm);
     ctx.insert("h0_mm", &m.h0_mm);
     ctx.insert("grading", &m.grading);
-    ctx.insert("radius_mm", &m.radius_mm);
+    ctx.insert("indenter", &m.indenter_name());
     let deck = tera::Tera::one_off(DECK_TEMPLATE, &ctx, false)
         .map_err(|e| CalculixError::Template(format!("{e:?}")))?;
     let dp = dir.join(DECK_FILE);
@@ -815,6 +879,62 @@ mod tests {
         let n_ind = n_ind.split('*').next().unwrap();
         let count = n_ind.split(',').filter(|x| !x.trim().is_empty()).count();
         assert_eq!(count, 5 * k + 3);
+    }
+
+    #[test]
+    fn cone_layer_lies_on_the_cone_from_its_tip_across_the_zone() {
+        let m = AxiSphereModel::cone_reference(
+            Material::copper(),
+            CcxKinematics::Small,
+            0.358,
+            0.1,
+            0,
+            0.008,
+        );
+        m.validate().unwrap();
+        assert!((m.zone_mm - 1.5 * 0.1 / 0.358).abs() < 1e-12 && m.block_mm == 4.0 * m.zone_mm);
+        let (t, st) = mesh_text(&m);
+        assert_eq!(st.indenter_elements, (m.zone_mm / 0.008).ceil() as usize);
+        let nodes: Vec<(usize, f64, f64)> = t
+            .split("*NODE, NSET=NALL\n")
+            .nth(1)
+            .unwrap()
+            .lines()
+            .take_while(|l| !l.starts_with('*'))
+            .map(|l| {
+                let v: Vec<&str> = l.split(',').map(str::trim).collect();
+                (
+                    v[0].parse().unwrap(),
+                    v[1].parse().unwrap(),
+                    v[2].parse().unwrap(),
+                )
+            })
+            .collect();
+        let ind = t.split("*NSET, NSET=NINDENTER").nth(1).unwrap();
+        let ind: Vec<usize> = ind
+            .split('*')
+            .next()
+            .unwrap()
+            .split(',')
+            .filter_map(|x| x.trim().parse().ok())
+            .collect();
+        let on_cone: Vec<f64> = ind
+            .iter()
+            .map(|&i| nodes[i - 1])
+            .filter(|&(_, r, z)| (z - 0.358 * r).abs() < 1e-12)
+            .map(|(_, r, _)| r)
+            .collect();
+        assert_eq!(
+            on_cone.len(),
+            2 * st.indenter_elements + 1,
+            "corners and mid-sides of the face"
+        );
+        assert_eq!(on_cone.iter().cloned().fold(f64::INFINITY, f64::min), 0.0);
+        assert!((on_cone.iter().cloned().fold(0.0, f64::max) - m.zone_mm).abs() < 1e-9);
+        assert!(ind
+            .iter()
+            .all(|&i| nodes[i - 1].2 >= 0.358 * nodes[i - 1].1 - 1e-12));
+        assert_eq!(m.indenter_name(), "cone H = 0.358·r");
     }
 
     #[test]

@@ -519,7 +519,10 @@ mod tests {
         let deck = Dolfinx::default().render_deck(&j).unwrap();
         assert!(deck.contains("HULL_PLANES = True "));
         let text = super::super::hull_planes_text_mm(j.hull_planes.as_ref().unwrap());
-        assert_eq!(text, "2 9.999999999999999e-5\n5e-1 -2.5e-1 0e0\n-5e-1 0e0 1e-3\n");
+        assert_eq!(
+            text,
+            "2 9.999999999999999e-5\n5e-1 -2.5e-1 0e0\n-5e-1 0e0 1e-3\n"
+        );
         j.hull_planes.as_mut().unwrap().smoothing_m = 0.0;
         let e = Dolfinx::default().write_job(&j, dir.path()).unwrap_err();
         assert!(e.to_string().contains("smoothing"), "{e}");
