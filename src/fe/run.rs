@@ -353,9 +353,18 @@ fn run_commands(job: &RunnerJob, opts: &RunnerOptions, bar: &ProgressBar, start:
             .append(true)
             .open(&log_path)
     };
-    let progress_path = job.dir.join(&opts.progress_file);
+    let mut progress_path = job.dir.join(&opts.progress_file);
     let mut last_len = u64::MAX;
-    for c in &job.commands {
+    let n_commands = job.commands.len();
+    for (i, c) in job.commands.iter().enumerate() {
+        // each command's progress file is in its own folder (the bands of a
+        // banded job); the bar names the command when there are several
+        progress_path = match &c.cwd {
+            Some(d) => job.dir.join(d).join(&opts.progress_file),
+            None => job.dir.join(&opts.progress_file),
+        };
+        last_len = u64::MAX;
+        let stage = (n_commands > 1).then(|| format!("{}/{n_commands}  ", i + 1));
         let line = c.display_line();
         let mut log = match open_log() {
             Ok(f) => f,
@@ -447,15 +456,23 @@ fn run_commands(job: &RunnerJob, opts: &RunnerOptions, bar: &ProgressBar, start:
                     return Ran::TimedOut;
                 }
             }
-            update_bar(bar, job, &progress_path, &mut last_len);
+            update_bar(bar, job, &progress_path, &mut last_len, stage.as_deref());
             std::thread::sleep(opts.poll);
         }
     }
-    update_bar(bar, job, &progress_path, &mut last_len);
+    update_bar(bar, job, &progress_path, &mut last_len, None);
     Ran::Ended(CommandsEnded::AllSucceeded)
 }
 
-fn update_bar(bar: &ProgressBar, job: &RunnerJob, csv: &Path, last_len: &mut u64) {
+/// Shows the last step of `csv` on `bar`, after `stage` (e.g. "2/4  ", the
+/// command of a job with several) when given.
+fn update_bar(
+    bar: &ProgressBar,
+    job: &RunnerJob,
+    csv: &Path,
+    last_len: &mut u64,
+    stage: Option<&str>,
+) {
     let len = std::fs::metadata(csv).map(|m| m.len()).unwrap_or(0);
     if len == *last_len {
         return;
@@ -469,7 +486,11 @@ fn update_bar(bar: &ProgressBar, job: &RunnerJob, csv: &Path, last_len: &mut u64
             .max(f / job.force_target_n)
             .clamp(0.0, 1.0);
         bar.set_position((frac * 1000.0) as u64);
-        bar.set_message(format!("step {n}  d = {:.4} mm  F = {f:.1} N", d * 1e3));
+        bar.set_message(format!(
+            "{}step {n}  d = {:.4} mm  F = {f:.1} N",
+            stage.unwrap_or(""),
+            d * 1e3
+        ));
     }
 }
 
