@@ -25,7 +25,8 @@ pub const MAX_BANDS: usize = 4;
 
 /// The band rule as it enters the hash of a banded job (the constants
 /// above, which decide the band meshes and the joined curve).
-pub const RULE: &str = "band ratio 3, band depth 6 h_fine, blend from 1.5 h_fine, at most 4 bands";
+pub const RULE: &str =
+    "band ratio 3, band depth 6 h_fine, blend from 1.5 h_fine, at most 4 bands, dips dropped";
 
 /// Number of bands a job of depth limit `depth_max_m` and finest element
 /// size `h_fine_m` needs: the smallest K with 6·h_fine·3^(K−1) ≥
@@ -91,7 +92,10 @@ fn at_depth(steps: &[StepRecord], d: f64) -> Option<(f64, f64)> {
 
 /// Joins the steps of consecutive bands (`bands[k]` = (h_k in m, steps of
 /// band k)) into one curve, as the module docs say. A band that ends before
-/// the blend window is complete ends the joined curve there.
+/// the blend window is complete ends the joined curve there. Points whose
+/// force does not exceed every earlier one are dropped (the coarsest bands
+/// carry a few elements across the contact and can dip by some per cent;
+/// the library's monotone filter would drop them as well).
 pub fn join_bands_steps(bands: &[(f64, Vec<StepRecord>)]) -> Vec<StepRecord> {
     let Some((_, first)) = bands.first() else {
         return Vec::new();
@@ -123,6 +127,12 @@ pub fn join_bands_steps(bands: &[(f64, Vec<StepRecord>)]) -> Vec<StepRecord> {
             out.push(s);
         }
     }
+    let mut f_max = f64::NEG_INFINITY;
+    out.retain(|s| {
+        let keep = s.force_n > f_max;
+        f_max = f_max.max(s.force_n);
+        keep
+    });
     out
 }
 
@@ -188,7 +198,7 @@ mod tests {
     fn the_hashed_rule_states_the_constants() {
         let want = format!(
             "band ratio {BAND_RATIO}, band depth {BAND_DEPTH_PER_H_FINE} h_fine, blend from \
-             {BLEND_START_PER_H_FINE} h_fine, at most {MAX_BANDS} bands"
+             {BLEND_START_PER_H_FINE} h_fine, at most {MAX_BANDS} bands, dips dropped"
         );
         assert_eq!(RULE, want);
     }
@@ -227,6 +237,21 @@ mod tests {
         assert!(j.windows(2).all(|w| w[1].depth_m > w[0].depth_m));
         assert!(j.windows(2).all(|w| w[1].force_n > w[0].force_n));
         assert!((j.last().unwrap().depth_m - 3e-4).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_dip_of_a_coarse_band_is_dropped() {
+        let h0 = 1e-5;
+        let lo = steps(
+            &(1..=60).map(|i| i as f64 * 1e-6).collect::<Vec<_>>(),
+            |d| 1e10 * d * d,
+        );
+        let mut hi = steps(&[3e-5, 6e-5, 9e-5, 1.2e-4, 1.5e-4], |d| 1e10 * d * d);
+        hi[3].force_n = 0.9 * hi[2].force_n;
+        let j = join_bands_steps(&[(h0, lo), (3.0 * h0, hi)]);
+        assert!(j.windows(2).all(|w| w[1].force_n > w[0].force_n));
+        assert!(!j.iter().any(|s| (s.depth_m - 1.2e-4).abs() < 1e-12));
+        assert!((j.last().unwrap().depth_m - 1.5e-4).abs() < 1e-12);
     }
 
     #[test]
