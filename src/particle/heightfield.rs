@@ -182,6 +182,7 @@ pub fn lower_surface_planes(
         field.x0_m + (field.nx - 1) as f64 * field.dx_m,
         field.y0_m + (field.ny - 1) as f64 * field.dy_m,
     );
+    let tol = 1e-9 * frame.size;
     let mut planes: Vec<[f64; 3]> = Vec::new();
     for (f, n) in hull.faces.iter().zip(&hull.normals) {
         let n = frame.rot * n;
@@ -202,7 +203,6 @@ pub fn lower_surface_planes(
         }
         let (a, b) = (-n.x / n.z, -n.y / n.z);
         let plane = [a, b, v[0].z - a * v[0].x - b * v[0].y];
-        let tol = 1e-9 * frame.size;
         let same = |q: &[f64; 3]| {
             (q[0] - plane[0]).abs() < 1e-9
                 && (q[1] - plane[1]).abs() < 1e-9
@@ -219,7 +219,6 @@ pub fn lower_surface_planes(
         planes,
         smoothing_m,
     };
-    let tol = 1e-9 * frame.size;
     for iy in 0..field.ny {
         for ix in 0..field.nx {
             let h = field.height_m[iy * field.nx + ix];
