@@ -118,6 +118,7 @@ fn coarse_plastic(material: Material, label: &str) -> JobInput {
             h_fine_m: 2e-5,
             grading: 0.3,
             h_max_m: 3e-4,
+            cover_cells: 0,
         },
         Control {
             force_target_n: 5000.0,
@@ -176,6 +177,7 @@ fn elastic_sphere_matches_hertz_in_both_backends() {
             h_fine_m: h0,
             grading: 0.35,
             h_max_m: 5e-4,
+            cover_cells: 0,
         },
         Control {
             force_target_n: 5000.0,

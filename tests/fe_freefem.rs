@@ -140,6 +140,7 @@ fn flat_punch_finishes_with_a_monotone_curve() {
         h_fine_m: 2.5e-5,
         grading: 0.2,
         h_max_m: 3e-4,
+        cover_cells: 0,
     };
     let out = run(Material::copper(), mesh, control(1e-5, 5), hf, "punch");
     assert_eq!(

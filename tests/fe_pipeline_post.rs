@@ -67,6 +67,7 @@ fn manifest() -> Manifest {
         h_fine_m: 2e-5,
         grading: 0.3,
         h_max_m: 3e-4,
+        cover_cells: 0,
     };
     let control = Control {
         force_target_n: 5000.0,

@@ -59,6 +59,7 @@ fn script_manifest(root: &Path, scripts: &[String]) -> (Manifest, PathBuf) {
         h_fine_m: 1e-5,
         grading: 0.3,
         h_max_m: 1e-4,
+        cover_cells: 0,
     };
     let control = Control {
         force_target_n: 100.0 * 16.0,

@@ -140,7 +140,10 @@ impl HeightField {
 /// Geometry and grading of the deformable block's mesh. The block occupies
 /// `[-half_width, half_width]² × [-depth, 0]`, its top face z = 0 touches
 /// the indenter's lowest point at the origin. The element size is
-/// `h_fine + grading·ρ` (ρ = distance from the origin), capped at `h_max`.
+/// `h_fine + grading·ρ` (ρ = distance from the origin), capped at `h_max`,
+/// and at most `h_cover + grading·ρ_c` (ρ_c = distance from the rigid
+/// contact set that the mesh resolves, see
+/// [`crate::fe::backend::contact_cover`]) when `cover_cells` > 0.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
 pub struct MeshSpec {
     /// Half-width of the block in x and y, m.
@@ -153,6 +156,10 @@ pub struct MeshSpec {
     pub grading: f64,
     /// Largest element size, m.
     pub h_max_m: f64,
+    /// Most surface cells of the contact cover (0: no cover, the size grows
+    /// from the first contact point alone).
+    #[serde(default)]
+    pub cover_cells: usize,
 }
 
 /// The exact lower surface of a posed convex particle as planes: H(x, y) =

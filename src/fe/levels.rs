@@ -71,6 +71,7 @@ impl AccuracyLevel {
                 max_step_per_depth: 0.25,
                 grading: 0.45,
                 h_max_per_a: 2.0,
+                cover_cells: 600,
                 half_width_per_a: 6.0,
                 depth_per_a: 6.0,
                 n_steps: 32,
@@ -85,6 +86,7 @@ impl AccuracyLevel {
                 max_step_per_depth: 0.125,
                 grading: 0.3,
                 h_max_per_a: 1.5,
+                cover_cells: 1350,
                 half_width_per_a: 6.0,
                 depth_per_a: 6.0,
                 n_steps: 64,
@@ -99,6 +101,7 @@ impl AccuracyLevel {
                 max_step_per_depth: 0.0625,
                 grading: 0.2,
                 h_max_per_a: 1.5,
+                cover_cells: 3000,
                 half_width_per_a: 6.0,
                 depth_per_a: 6.0,
                 n_steps: 128,
@@ -148,6 +151,11 @@ pub struct LevelParams {
     pub grading: f64,
     /// Largest element size / a.
     pub h_max_per_a: f64,
+    /// Most surface cells over the rigid contact set at the depth a mesh
+    /// resolves (`MeshSpec::cover_cells`): the cover is meshed at h_fine
+    /// unless that needs more cells, then coarser. The levels refine it by
+    /// 1.5 in size (2.25 in cells) like the near field.
+    pub cover_cells: usize,
     /// Block half-width / a.
     pub half_width_per_a: f64,
     /// Block depth / a.
@@ -276,6 +284,7 @@ pub fn mesh_and_control(
         h_fine_m,
         grading: p.grading,
         h_max_m: p.h_max_per_a * a,
+        cover_cells: p.cover_cells,
     };
     let control = Control {
         force_target_n,

@@ -116,6 +116,7 @@ pub fn cube_block(
         h_fine_m: h0_m,
         grading,
         h_max_m,
+        cover_cells: 0,
     }
 }
 

@@ -12,9 +12,9 @@
 //! and after the commands ran: `block.msh`, `steps.csv`, `status.json`.
 
 use super::{
-    contact_square_mm, deck_context, deck_num as num, gmsh_version_from, prepare_job_dir,
-    read_job_output, render_template as render, set_solver_env, write_job_file, Backend,
-    BackendError, JobInput, JobOutput, STATUS_FILE, STEPS_FILE,
+    contact_cover, contact_square_mm, deck_context, deck_num as num, gmsh_version_from,
+    prepare_job_dir, read_job_output, render_template as render, set_solver_env, write_job_file,
+    Backend, BackendError, JobInput, JobOutput, STATUS_FILE, STEPS_FILE,
 };
 pub use super::{GEO_FILE, HEIGHTFIELD_FILE};
 use crate::fe::job::HeightField;
@@ -106,6 +106,13 @@ impl FreeFem {
         } else {
             1e9
         };
+        let cover = contact_cover(job);
+        let hc = cover.h_cover_m * 1e3;
+        let cover_points: Vec<[String; 2]> = cover
+            .points_m
+            .iter()
+            .map(|p| [num(p[0] * 1e3), num(p[1] * 1e3)])
+            .collect();
         let ctx = serde_json::json!({
             "label": job.label,
             "half_width_mm": num(l_mm),
@@ -116,6 +123,13 @@ impl FreeFem {
             "grading": num(m.grading),
             "h_max_mm": num(hmax),
             "ramp_mm": num(ramp),
+            "cover_points": cover_points,
+            "h_cover_mm": num(hc),
+            "cover_ramp_mm": num(if m.grading > 0.0 {
+                ((hmax - hc) / m.grading).max(1e-9)
+            } else {
+                1e9
+            }),
         });
         render(GEO_TEMPLATE_NAME, GEO_TEMPLATE, &ctx)
     }

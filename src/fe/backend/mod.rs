@@ -512,6 +512,75 @@ pub fn contact_square_mm(job: &JobInput) -> (f64, bool) {
     (c_mm, c_mm < 0.98 * job.mesh.half_width_m * 1e3)
 }
 
+/// The part of the top face the mesh resolves at a uniform size (block.geo,
+/// docs/model.md §1.2): the rigid contact set {H ≤ d_cover} of the height
+/// field at the depth d_cover = min(depth limit, 6·h_fine) that a band (or a
+/// single mesh) must resolve, sampled at every second element. Without it the
+/// element size grows as h_fine + g·ρ from the first contact point, so an
+/// edge- or face-like contact set reaching ρ ≫ h_fine is meshed at g·ρ.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactCover {
+    /// Element size over the set, m: h_fine, or larger where the set would
+    /// need more than the mesh's `cover_cells` cells of h_fine.
+    pub h_cover_m: f64,
+    /// Sample points (x, y) of the set, m, spaced about 2·h_cover and
+    /// inside the contact square, the origin left out (block.geo's first
+    /// contact point); empty when no other node is in the set.
+    pub points_m: Vec<[f64; 2]>,
+}
+
+/// The [`ContactCover`] of `job`: the height-field nodes with H ≤ d_cover,
+/// their area A, h_cover = max(h_fine, (A / cover_cells)^½), and every
+/// node on a sub-grid of spacing ≈ 2·h_cover that lies in the set. No
+/// points when the mesh has `cover_cells` = 0.
+pub fn contact_cover(job: &JobInput) -> ContactCover {
+    let hf = &job.height_field;
+    let h0 = job.mesh.h_fine_m;
+    if job.mesh.cover_cells == 0 {
+        return ContactCover {
+            h_cover_m: h0,
+            points_m: Vec::new(),
+        };
+    }
+    let d_cover = job
+        .control
+        .depth_max_m
+        .min(crate::fe::bands::BAND_DEPTH_PER_H_FINE * h0);
+    let inside = |i: usize, j: usize| hf.height_m[j * hf.nx + i] <= d_cover;
+    let n_in = (0..hf.ny)
+        .flat_map(|j| (0..hf.nx).map(move |i| (i, j)))
+        .filter(|&(i, j)| inside(i, j))
+        .count();
+    let area_m2 = n_in as f64 * hf.dx_m * hf.dy_m;
+    let h_cover_m = h0.max((area_m2 / job.mesh.cover_cells as f64).sqrt());
+    let (c_mm, _) = contact_square_mm(job);
+    let limit_m = 0.98 * c_mm * 1e-3;
+    let (si, sj) = (
+        ((2.0 * h_cover_m / hf.dx_m).round() as usize).max(1),
+        ((2.0 * h_cover_m / hf.dy_m).round() as usize).max(1),
+    );
+    // The sub-grid runs through the grid node at the origin, the first
+    // contact point: block.geo's point 9 samples it (not repeated here).
+    let origin = (
+        (-hf.x0_m / hf.dx_m).round() as usize,
+        (-hf.y0_m / hf.dy_m).round() as usize,
+    );
+    let (i0, j0) = (origin.0 % si, origin.1 % sj);
+    let mut points_m = Vec::new();
+    for j in (j0..hf.ny).step_by(sj) {
+        for i in (i0..hf.nx).step_by(si) {
+            let (x, y) = (hf.x0_m + i as f64 * hf.dx_m, hf.y0_m + j as f64 * hf.dy_m);
+            if inside(i, j) && (i, j) != origin && x.abs() <= limit_m && y.abs() <= limit_m {
+                points_m.push([x, y]);
+            }
+        }
+    }
+    ContactCover {
+        h_cover_m,
+        points_m,
+    }
+}
+
 /// The tera context shared by every deck template (FreeFEM and both
 /// dolfinx decks): the job's label (printable and quote-free, because the
 /// decks quote it), material, mesh grading, contact face and control, with
@@ -665,6 +734,7 @@ pub(crate) fn unit_test_job(material: Material, block_depth_m: f64, label: &str)
             h_fine_m: 3e-5,
             grading: 0.3,
             h_max_m: 6e-4,
+            cover_cells: 0,
         },
         control: Control {
             force_target_n: 5000.0,
