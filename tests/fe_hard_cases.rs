@@ -5,7 +5,10 @@
 //! fe-run`) with gmsh + FreeFEM and with gmsh + meshio + dolfinx. Each must
 //! finish with a monotone curve, no cut-back, at the force target; the two
 //! independent decks must give the same curve (same gmsh mesh), to
-//! `FORCE_TARGET_N`.
+//! `FORCE_TARGET_N`. The quick test runs the six cases on dolfinx and
+//! cross-checks FreeFEM on the face-down pair, the cheapest (FreeFEM costs
+//! about three times the CPU of dolfinx); the ignored tests run all six on
+//! both.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -193,24 +196,35 @@ fn force_at(d: &[f64], f: &[f64], x: f64) -> Option<f64> {
     Some(f[i] + t * (f[i + 1] - f[i]))
 }
 
-/// Runs the six hard cases with both backends at `level` and returns
-/// (label, worst relative force difference between the backends).
-/// The job results go to a fresh folder, or to `$TRIBO_FE_RESULTS` if set
-/// (e.g. the project's `results`, so that jobs cached by a library batch
-/// of the same level are reused and the new ones kept).
-fn cross_validate(level: &str) -> Vec<(&'static str, f64)> {
+/// Runs the six hard cases on dolfinx at `level`, and those of them whose
+/// label starts with one of `freefem_cases` on FreeFEM too; returns (label,
+/// worst relative force difference between the backends) per case run on
+/// both. The job results go to a fresh folder, or to `$TRIBO_FE_RESULTS`
+/// if set (e.g. the project's `results`, so that jobs cached by a library
+/// batch of the same level are reused and the new ones kept).
+fn cross_validate(level: &str, freefem_cases: &[&str]) -> Vec<(&'static str, f64)> {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path();
     let results = std::env::var_os("TRIBO_FE_RESULTS")
         .map(PathBuf::from)
         .unwrap_or_else(|| out.join("results"));
-    let (ff_path, ff) = prepare(out, "freefem", level);
-    let chosen = hard_jobs(&ff_path, &ff);
-    let ff_curves = run_chosen(&ff_path, ff, &chosen, &results);
     let (dx_path, dx) = prepare(out, "dolfinx", level);
+    let chosen = hard_jobs(&dx_path, &dx);
     let dx_curves = run_chosen(&dx_path, dx, &chosen, &results);
+    let ff_chosen: Vec<_> = chosen
+        .iter()
+        .filter(|(_, what)| freefem_cases.iter().any(|c| what.starts_with(c)))
+        .cloned()
+        .collect();
+    assert!(
+        !ff_chosen.is_empty(),
+        "no FreeFEM case among {freefem_cases:?}"
+    );
+    let (ff_path, ff) = prepare(out, "freefem", level);
+    let ff_curves = run_chosen(&ff_path, ff, &ff_chosen, &results);
     let mut worst_by_case = Vec::new();
-    for ((what, d_ff, f_ff), (_, d_dx, f_dx)) in ff_curves.iter().zip(&dx_curves) {
+    for (what, d_ff, f_ff) in &ff_curves {
+        let (_, d_dx, f_dx) = dx_curves.iter().find(|c| c.0 == *what).unwrap();
         // Compare at the FreeFEM steps that the dolfinx curve spans.
         let mut worst: f64 = 0.0;
         let mut compared = 0;
@@ -233,8 +247,8 @@ fn cross_validate(level: &str) -> Vec<(&'static str, f64)> {
 /// The two decks see the same mesh and the same (P1) indenter, so they
 /// must agree far closer than the 2 % asserted here: a wrong tangent, return
 /// map or gap in either shows up as a difference of percents.
-fn assert_backends_agree(level: &str) {
-    for (what, worst) in cross_validate(level) {
+fn assert_backends_agree(level: &str, freefem_cases: &[&str]) {
+    for (what, worst) in cross_validate(level, freefem_cases) {
         assert!(
             worst < 0.02,
             "{level} {what}: backends differ by {:.1} %",
@@ -243,16 +257,26 @@ fn assert_backends_agree(level: &str) {
     }
 }
 
+/// Every case on both backends, at `level`.
+const ALL_CASES: [&str; 3] = ["vertex", "edge", "face"];
+
 #[test]
-fn example_vertex_edge_and_face_down_finish_monotone_and_both_backends_agree() {
-    assert_backends_agree("draft");
+fn example_vertex_edge_and_face_down_finish_monotone_and_freefem_agrees_face_down() {
+    assert_backends_agree("draft", &["face"]);
 }
 
-/// The same six cases at the standard level:
+/// All six cases on both backends, at draft and at standard:
 /// `cargo test --release --test fe_hard_cases -- --ignored --nocapture`
 /// (with `TRIBO_FE_RESULTS=DIR` the results are kept in DIR for a rerun).
 #[test]
 #[ignore]
+fn example_hard_cases_backends_agree_at_draft_level() {
+    assert_backends_agree("draft", &ALL_CASES);
+}
+
+/// See [`example_hard_cases_backends_agree_at_draft_level`].
+#[test]
+#[ignore]
 fn example_hard_cases_backends_agree_at_standard_level() {
-    assert_backends_agree("standard");
+    assert_backends_agree("standard", &ALL_CASES);
 }

@@ -52,9 +52,11 @@ pub const HEIGHTFIELD_MARGIN: f64 = 1.5;
 pub const FOOTPRINT_MARGIN: f64 = 1.2;
 /// Height-field points per finest element size.
 pub const HEIGHTFIELD_POINTS_PER_H_FINE: f64 = 4.0;
-/// Depth limit over the geometric depth of the Tabor area (elastic
-/// sink-in needs more depth than the geometric estimate).
-pub const DEPTH_MARGIN: f64 = 1.25;
+/// Depth limit over the geometric depth of the Tabor area: a blunt contact
+/// (an edge or a face) below full plasticity carries less than 3σ of mean
+/// pressure and sinks in elastically, so it needs up to about twice the
+/// geometric estimate to reach the force target (docs/model.md §1.2).
+pub const DEPTH_MARGIN: f64 = 2.0;
 /// Largest depth limit as a fraction of the particle height h_p(r).
 pub const MAX_DEPTH_PER_HEIGHT: f64 = 0.4;
 /// Most height-field points per side (the spacing h_fine/4 is widened to
@@ -660,7 +662,6 @@ pub fn prepare_with_report(
         })
         .collect();
 
-    let mut jobs = Vec::with_capacity(planned.len());
     let mut warnings = Vec::new();
     let list = |ids: Vec<&str>| -> String {
         let n = ids.len();
@@ -695,51 +696,56 @@ pub fn prepare_with_report(
             list(edge)
         ));
     }
-    for p in planned {
-        let dir = base.join(&p.id);
-        let hash = manifest::job_hash(&JobHashInput::new(
-            &p.input,
-            backend.name(),
-            &solver_version,
-            &templates,
-        ));
-        for f in [crate::fe::run::LOG_FILE, crate::fe::run::RUN_STATUS_FILE] {
-            let _ = std::fs::remove_file(dir.join(f));
-        }
-        let cmds = backend.write_job(&p.input, &dir)?;
-        crate::fe::run::write_job_input(&dir, &p.input)?;
-        let commands: Vec<JobCommand> = cmds
-            .iter()
-            .map(|c| JobCommand::from_command(c, &dir))
-            .collect();
-        let info = serde_json::json!({
-            "id": p.id,
-            "hash": hash,
-            "label": p.input.label,
-            "material": p.input.material,
-            "mesh": p.input.mesh,
-            "control": p.input.control,
-            "heightfield_half_width_m": p.hf_half_width_m,
-            "heightfield_n": p.hf_n,
-            "commands": commands,
-        });
-        let jp = dir.join("job.json");
-        crate::util::atomic_write_json(&jp, &info)
-            .map_err(|e| FeError::io("cannot write", &jp, e))?;
-        jobs.push(ManifestJob {
-            id: p.id.clone(),
-            orientation: p.orientation,
-            body: p.body,
-            material: p.input.material,
-            hash,
-            dir: PathBuf::from(&p.id),
-            commands,
-            mesh: p.input.mesh,
-            control: p.input.control,
-            heightfield_half_width_m: p.hf_half_width_m,
-            heightfield_n: p.hf_n,
-        });
-    }
+    // Job folders in parallel: the dolfinx backend meshes each block with
+    // gmsh here, one process per job.
+    let jobs: Vec<ManifestJob> = planned
+        .into_par_iter()
+        .map(|p| -> Result<ManifestJob, FeError> {
+            let dir = base.join(&p.id);
+            let hash = manifest::job_hash(&JobHashInput::new(
+                &p.input,
+                backend.name(),
+                &solver_version,
+                &templates,
+            ));
+            for f in [crate::fe::run::LOG_FILE, crate::fe::run::RUN_STATUS_FILE] {
+                let _ = std::fs::remove_file(dir.join(f));
+            }
+            let cmds = backend.write_job(&p.input, &dir)?;
+            crate::fe::run::write_job_input(&dir, &p.input)?;
+            let commands: Vec<JobCommand> = cmds
+                .iter()
+                .map(|c| JobCommand::from_command(c, &dir))
+                .collect();
+            let info = serde_json::json!({
+                "id": p.id,
+                "hash": hash,
+                "label": p.input.label,
+                "material": p.input.material,
+                "mesh": p.input.mesh,
+                "control": p.input.control,
+                "heightfield_half_width_m": p.hf_half_width_m,
+                "heightfield_n": p.hf_n,
+                "commands": commands,
+            });
+            let jp = dir.join("job.json");
+            crate::util::atomic_write_json(&jp, &info)
+                .map_err(|e| FeError::io("cannot write", &jp, e))?;
+            Ok(ManifestJob {
+                id: p.id.clone(),
+                orientation: p.orientation,
+                body: p.body,
+                material: p.input.material,
+                hash,
+                dir: PathBuf::from(&p.id),
+                commands,
+                mesh: p.input.mesh,
+                control: p.input.control,
+                heightfield_half_width_m: p.hf_half_width_m,
+                heightfield_n: p.hf_n,
+            })
+        })
+        .collect::<Result<_, _>>()?;
 
     let mut manifest = Manifest {
         format: MANIFEST_FORMAT.into(),

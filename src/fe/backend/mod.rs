@@ -184,8 +184,9 @@ impl JobOutput {
 
 /// A solver backend (docs/model.md §4): writes a job's files and reads its results.
 /// Implementations must be cheap to construct and must not run the solver
-/// inside [`Backend::write_job`].
-pub trait Backend {
+/// inside [`Backend::write_job`]; `Sync`, since `fe-prepare` writes the
+/// job folders in parallel.
+pub trait Backend: Sync {
     /// Short name used in folder names and manifests: `"freefem"`, `"dolfinx"`.
     fn name(&self) -> &'static str;
 
