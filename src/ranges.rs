@@ -144,8 +144,9 @@ pub const SIZE_SIGMA: Range = Range {
 pub const N_PARTICLES: Range = closed("n_particles", 1.0, 10_000.0, "");
 /// Disc velocity under the specimen centre v_T.
 pub const V_T_M_PER_S: Range = closed("v_t_m_per_s", 1e-3, 5.0, "m/s");
-/// Dead-weight load F_g.
-pub const F_G_N: Range = closed("f_g_n", 0.1, 1e4, "N");
+/// Dead-weight load F_g (up to 10⁶ N: test 1's 10 N per particle on the
+/// largest n_p of [`N_PARTICLES`] is 10⁵ N).
+pub const F_G_N: Range = closed("f_g_n", 0.1, 1e6, "N");
 /// Force every FE job aims at, N (`fe-prepare --force-target`).
 pub const FE_FORCE_TARGET_N: Range = closed("force_target", 1.0, 1e5, "N");
 /// Disc travel under the specimen centre.

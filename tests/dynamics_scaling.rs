@@ -1,6 +1,8 @@
 //! Many particles: the similarity scaling of docs/validation/scaling.md
-//! (grain scale s ∝ n_p^{-1/2} at a fixed covered area gives gaps ∝ s) and
-//! the bookkeeping of the particles at the footprint.
+//! (grain scale s ∝ n_p^{-1/2} at a fixed covered area gives gaps ∝ s), the
+//! machine scaling (the machine L times larger in plan with the grain kept
+//! gives test 1's gap) and the bookkeeping of the particles at the
+//! footprint.
 
 use tribo::curves::eval::CurveTable;
 use tribo::curves::{analytic, CurveLibrary};
@@ -16,6 +18,24 @@ fn ellipsoid() -> CurveLibrary {
 /// travel, the first 0.05 m excluded; returns (mean h0 / s, mean F_N / F_g,
 /// mean particles at the footprint, mean particles evaluated per rhs).
 fn run(table: &CurveTable, n: usize, s: f64) -> (f64, f64, f64, f64) {
+    let cfg = SimConfig {
+        n_particles: n,
+        h0_initial_m: 3.9e-3 * s,
+        ..Default::default()
+    };
+    run_config(table, cfg, s, 0.15, 0.05)
+}
+
+/// `cfg` with grains of scale s (±0.1 %), `travel` m of travel, the first
+/// `settle` m excluded; returns what [`run`] returns.
+fn run_config(
+    table: &CurveTable,
+    cfg: SimConfig,
+    s: f64,
+    travel: f64,
+    settle: f64,
+) -> (f64, f64, f64, f64) {
+    let n = cfg.n_particles;
     let d_ref = 1e-3;
     let kind = ParticleKind {
         name: "grain".into(),
@@ -28,11 +48,9 @@ fn run(table: &CurveTable, n: usize, s: f64) -> (f64, f64, f64, f64) {
         fraction: 1.0,
     };
     let mut cfg = SimConfig {
-        n_particles: n,
-        travel_m: 0.15,
-        settle_travel_m: 0.05,
-        h0_initial_m: 3.9e-3 * s,
-        ..Default::default()
+        travel_m: travel,
+        settle_travel_m: settle,
+        ..cfg
     };
     cfg.effects.particle_histories = false;
     let r = simulate_mixture(&cfg, &[kind], &[]).unwrap();
@@ -77,4 +95,35 @@ fn similarity_scaled_grains_give_gaps_proportional_to_the_grain_size() {
         ev1 < fp1 && ev9 < fp9,
         "evaluated {ev1:.1}/{fp1:.1}, {ev9:.1}/{fp9:.1}"
     );
+}
+
+#[test]
+fn machine_scaled_in_plan_keeps_test_1_gap_and_load() {
+    let lib = ellipsoid();
+    let table = CurveTable::new(&lib, "analytic ellipsoid").unwrap();
+    // The same grains on a machine 3 times larger in plan: 9 times the
+    // grains, F_g and specimen mass, the same grains per footprint area.
+    let base = SimConfig::default();
+    let big = base.scaled_in_plan(3.0);
+    assert_eq!((big.n_particles, big.f_g_n), (270, 2700.0));
+    // A sector pass is 0.0295·L m of travel: the window starts after two
+    // passes of the larger machine, when the grains no longer keep the
+    // orientations drawn to fit under the initial gap.
+    let (h1, f1, fp1, _) = run_config(&table, base, 1.0, 0.45, 0.2);
+    let (h9, f9, fp9, ev9) = run_config(&table, big, 1.0, 0.45, 0.2);
+    // The gap is test 1's (not scaled: the grain is the same), within a
+    // few per cent (docs/validation/scaling.md, "Machine scaling").
+    assert!(
+        (h9 / h1 - 1.0).abs() < 0.05,
+        "h0: {h1:.4e} m (test 1) vs {h9:.4e} m (machine × 3)"
+    );
+    assert!(
+        (f1 - 1.0).abs() < 0.02 && (f9 - 1.0).abs() < 0.02,
+        "{f1} {f9}"
+    );
+    assert!(
+        (fp9 / fp1 / 9.0 - 1.0).abs() < 0.25,
+        "{fp1:.1} vs {fp9:.1} at the footprint"
+    );
+    assert!(ev9 < fp9, "evaluated {ev9:.1}/{fp9:.1}");
 }

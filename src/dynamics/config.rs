@@ -272,6 +272,44 @@ impl SimConfig {
         self.f_g_n / self.gravity_m_per_s2
     }
 
+    /// The same machine and slurry `factor` times larger in plan
+    /// (docs/validation/scaling.md, "Machine scaling"): every length in the
+    /// plane of the disc is multiplied by `factor` (the disc axis
+    /// `disc_centre_m`, `disc_reference_radius_m`, the specimen's
+    /// `specimen_length_y_m` and `specimen_width_x_m`, the chamfer's extent
+    /// in plan `chamfer_width_m`, the sector radii `sector_r_min_m` and
+    /// `sector_r_max_m`), while the lengths across the gap stay: the
+    /// chamfer rise `chamfer_width_m·tan(chamfer_angle_deg)` (the angle is
+    /// flattened to keep it) and `h0_initial_m`. The sector angles, v_T (so
+    /// ω_L falls as 1/factor and the disc speed at every scaled point is
+    /// kept), the travel and every time stay. `n_particles` and `f_g_n` are
+    /// multiplied by factor² (rounded to a whole particle), which keeps the
+    /// particles per sector area, the load per particle and, through
+    /// m2 = F_g/g, the specimen mass per footprint area.
+    pub fn scaled_in_plan(&self, factor: f64) -> SimConfig {
+        let a = factor * factor;
+        let rise = self.chamfer_width_m * self.chamfer_angle_deg.to_radians().tan();
+        let chamfer_width_m = self.chamfer_width_m * factor;
+        let chamfer_angle_deg = if chamfer_width_m > 0.0 {
+            (rise / chamfer_width_m).atan().to_degrees()
+        } else {
+            self.chamfer_angle_deg
+        };
+        SimConfig {
+            n_particles: (self.n_particles as f64 * a).round() as usize,
+            f_g_n: self.f_g_n * a,
+            disc_centre_m: self.disc_centre_m.map(|c| c * factor),
+            disc_reference_radius_m: self.disc_reference_radius_m * factor,
+            specimen_length_y_m: self.specimen_length_y_m * factor,
+            specimen_width_x_m: self.specimen_width_x_m * factor,
+            chamfer_width_m,
+            chamfer_angle_deg,
+            sector_r_min_m: self.sector_r_min_m * factor,
+            sector_r_max_m: self.sector_r_max_m * factor,
+            ..self.clone()
+        }
+    }
+
     /// Number of moving bodies: ⌈n_p / sample_size⌉ (n_p when sample_size = 1).
     pub fn n_bodies(&self) -> usize {
         self.n_particles.div_ceil(self.sample_size.max(1))
@@ -478,5 +516,67 @@ impl InitialParticle {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scaled_in_plan_keeps_the_gap_lengths_the_speed_and_the_load_per_particle() {
+        let base = SimConfig::default();
+        let l = (10_000.0f64 / 30.0).sqrt();
+        let c = base.scaled_in_plan(l);
+        c.validate().unwrap();
+        assert_eq!(c.n_particles, 10_000);
+        assert!((c.f_g_n / c.n_particles as f64 - 10.0).abs() < 1e-9);
+        assert!((c.mass_m2_kg() / base.mass_m2_kg() - l * l).abs() < 1e-9);
+        let (t0, t) = (
+            super::super::tribometer::Tribometer::new(&base),
+            super::super::tribometer::Tribometer::new(&c),
+        );
+        // The disc speed at the specimen centre and at scaled points is kept.
+        for (x, y) in [(0.0, 0.0), (0.01, -0.008), (-0.014, 0.009)] {
+            let (v0, v) = (
+                t0.disc_velocity_v1_m_per_s(x, y),
+                t.disc_velocity_v1_m_per_s(x * l, y * l),
+            );
+            assert!((v[0] - v0[0]).abs() < 1e-12 && (v[1] - v0[1]).abs() < 1e-12);
+        }
+        // The chamfer rise is a gap length: kept, over l times the extent.
+        assert!((t.full_rise_m() - t0.full_rise_m()).abs() < 1e-15);
+        assert!((t.chamfer_rise_m(-0.0094 * l) - t0.chamfer_rise_m(-0.0094)).abs() < 1e-15);
+        assert_eq!(c.h0_initial_m, base.h0_initial_m);
+        assert_eq!(c.duration_s(), base.duration_s());
+        // Sector and footprint scale together: the same intervals in θ.
+        let (iv0, iv) = (t0.footprint_intervals(0.1), t.footprint_intervals(0.1 * l));
+        assert_eq!(iv0.len(), iv.len());
+        assert!((iv0[0].theta_in_rad - iv[0].theta_in_rad).abs() < 1e-12);
+        // Without chamfers the angle is left alone, and factor 1 is the identity.
+        let flat = SimConfig {
+            chamfer_width_m: 0.0,
+            ..SimConfig::default()
+        };
+        assert_eq!(flat.scaled_in_plan(2.0).chamfer_angle_deg, 30.0);
+        let same = base.scaled_in_plan(1.0);
+        assert!((same.chamfer_angle_deg - 30.0).abs() < 1e-12);
+        assert_eq!(
+            SimConfig {
+                chamfer_angle_deg: 30.0,
+                ..same
+            },
+            base
+        );
+    }
+
+    #[test]
+    fn dead_weight_range_admits_test_1_load_per_particle_at_10_000_particles() {
+        let mut c = SimConfig::default().scaled_in_plan((10_000.0f64 / 30.0).sqrt());
+        c.f_g_n = 1e5;
+        c.validate().unwrap();
+        c.f_g_n = 2e6;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("f_g_n") && e.contains("allowed range"), "{e}");
     }
 }
