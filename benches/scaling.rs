@@ -26,7 +26,9 @@
 //! `[particle.size]`).
 //!
 //! Printed per n_p: CPU time, steps (accepted, rejected, ended at an
-//! event; right-hand sides per accepted step), events (`pos_in`: entries and
+//! event; right-hand sides per accepted step), flips (`in_step`: applied
+//! inside a step; `spells`: a flip and its flip back both kept inside
+//! one step), positional events (`pos_in`: entries and
 //! exits inside a step, `transit` of them with the particle evaluated
 //! across the event), the mean number of particles
 //! under or held at the footprint n_fp (per accepted step) and of the
@@ -121,7 +123,7 @@ fn main() {
         method.name()
     );
     println!(
-        "{:>6} {:>7} {:>7} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8} {:>11} {:>12} {:>9} {:>8} {:>8}",
+        "{:>6} {:>7} {:>7} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8} {:>11} {:>12} {:>9} {:>8} {:>8}",
         "n_p",
         "s",
         "L",
@@ -133,6 +135,7 @@ fn main() {
         "rhs/step",
         "flips",
         "in_step",
+        "spells",
         "pos_evts",
         "pos_in",
         "transit",
@@ -197,7 +200,7 @@ fn main() {
         let per_sim = cpu / t_sim;
         let h0_mean = ts.h0_m[i0..].iter().sum::<f64>() / m;
         println!(
-            "{:>6} {:>7.4} {:>7.3} {:>9.3} {:>9.3} {:>9} {:>8} {:>8} {:>8.2} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8.1} {:>8.1} {:>11.4} {:>12.2} {:>9.4} {:>8.1} {:>8.4}",
+            "{:>6} {:>7.4} {:>7.3} {:>9.3} {:>9.3} {:>9} {:>8} {:>8} {:>8.2} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8.1} {:>8.1} {:>11.4} {:>12.2} {:>9.4} {:>8.1} {:>8.4}",
             n,
             s,
             l,
@@ -209,6 +212,7 @@ fn main() {
             c.rhs_evaluations as f64 / c.steps_accepted as f64,
             c.contact_onsets + c.contact_releases,
             c.flips_in_step,
+            c.spells_in_step,
             c.footprint_entries + c.footprint_exits + c.reentries + c.inlet_holds,
             c.positional_in_step,
             c.positional_transits,

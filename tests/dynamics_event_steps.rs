@@ -531,3 +531,77 @@ fn entries_and_exits_under_the_chamfers_inside_the_step_converge_to_the_exact_sc
         "|Δ mean F_N| {d_mean_f:e} N at rtol 1e-7"
     );
 }
+
+/// 270 grains of test 1's size on the machine 3 times larger in plan
+/// (`SimConfig::scaled_in_plan`), `travel_m` of travel, the first third
+/// excluded from the statistics.
+fn machine_x3(t: &CurveTable, travel_m: f64, rtol: f64, events: EventSteps) -> SimResult {
+    let mut cfg = SimConfig {
+        travel_m,
+        settle_travel_m: travel_m / 3.0,
+        rtol,
+        event_steps: events,
+        ..Default::default()
+    }
+    .scaled_in_plan(3.0);
+    cfg.effects.particle_histories = false;
+    simulate(&cfg, t).unwrap()
+}
+
+#[test]
+fn rolling_spells_shorter_than_a_step_stay_inside_it_and_converge_to_the_exact_scheme() {
+    let lib = ellipsoid();
+    let t = CurveTable::new(&lib, "analytic").unwrap();
+    // Statistics over 0.15 m: the same model in both modes.
+    let r = machine_x3(&t, 0.15, 1e-5, EventSteps::InStep);
+    let x = machine_x3(&t, 0.15, 1e-5, EventSteps::Exact);
+    let (ci, cx) = (&r.counters, &x.counters);
+    let stats = |r: &SimResult| {
+        let i0 = r.stats_start_index;
+        (
+            mean(&r.timeseries.h0_m[i0..]),
+            mean(&r.timeseries.fn_n[i0..]),
+        )
+    };
+    let ((hi, fi), (hx, fx)) = (stats(&r), stats(&x));
+    println!(
+        "in_step: spells {}, flips in step {}, onsets {}, releases {}, steps {} ({} to an \
+         event), mean h0 {hi:.5e} m, F_N {fi:.2} N; exact: onsets {}, releases {}, steps {}, \
+         mean h0 {hx:.5e} m, F_N {fx:.2} N",
+        ci.spells_in_step,
+        ci.flips_in_step,
+        ci.contact_onsets,
+        ci.contact_releases,
+        ci.steps_accepted,
+        ci.steps_to_events,
+        cx.contact_onsets,
+        cx.contact_releases,
+        cx.steps_accepted,
+    );
+    let fg = r.config.f_g_n;
+    assert!(ci.spells_in_step > 0 && 2 * ci.spells_in_step <= ci.flips_in_step);
+    assert_eq!(cx.spells_in_step, 0);
+    assert!((fi / fg - 1.0).abs() < 0.01 && (fx / fg - 1.0).abs() < 0.01);
+    assert!((hi / hx - 1.0).abs() < 0.05, "mean h0 {hi:e} vs {hx:e}");
+    let rel = |a: u64, b: u64| (a as f64 / b as f64 - 1.0).abs();
+    assert!(rel(ci.contact_onsets, cx.contact_onsets) < 0.1, "onsets");
+    assert!(rel(ci.contact_releases, cx.contact_releases) < 0.1);
+    // Trajectories over 20 mm: in_step converges to a tight exact run.
+    let reference = machine_x3(&t, 0.02, 1e-9, EventSteps::Exact);
+    let mut errs = Vec::new();
+    for rtol in [1e-5, 1e-6, 1e-7] {
+        let a = machine_x3(&t, 0.02, rtol, EventSteps::InStep);
+        let d = max_abs_diff(&a.timeseries.h0_m, &reference.timeseries.h0_m);
+        println!(
+            "rtol {rtol:e}: max |Δh0| {d:.3e} m, spells {}, flips in step {}, steps {}",
+            a.counters.spells_in_step, a.counters.flips_in_step, a.counters.steps_accepted
+        );
+        errs.push((d, a.counters.spells_in_step));
+    }
+    // Spells fit inside the longer steps of the loosest tolerance only.
+    assert!(errs[0].1 > 0, "{errs:?}");
+    assert!(
+        errs[1].0 < errs[0].0 && errs[2].0 < errs[1].0,
+        "no convergence: {errs:?}"
+    );
+}

@@ -1,7 +1,9 @@
 //! Event location on an accepted step (contact onset/release, inlet-hold
 //! release) and the trial step.
 
-use super::model::{local_gap_m, next_positional, Linearisation, Model, PendingFlip, PendingPhi};
+use super::model::{
+    local_gap_m, next_positional, FlipBack, Linearisation, Model, PendingFlip, PendingPhi,
+};
 use super::{error_norm, switch_threshold_m, EVENT_TOL_M};
 use crate::dynamics::integrator::{hermite, StepWork};
 use crate::dynamics::particles::Motion;
@@ -406,6 +408,7 @@ impl Model<'_> {
             post_grains,
             post_h0_m,
             phi,
+            back: None,
         }));
         self.pending.push(k);
         // Clearance on the wrong side for the new motion type, as in
@@ -430,16 +433,164 @@ impl Model<'_> {
 
     /// Whether a pending flip's particle would flip back by the end of
     /// the step: its clearance at t1 (`lin1`) is past the threshold of its
-    /// motion after the flip.
+    /// motion after the flip (after its release, when the spell has one).
     pub(super) fn pending_flips_back(&self, lin1: &Linearisation) -> bool {
-        self.pending.iter().any(|&k| {
+        self.pending
+            .iter()
+            .any(|&k| self.pending_flips_back_k(k, lin1))
+    }
+
+    fn pending_flips_back_k(&self, k: usize, lin1: &Linearisation) -> bool {
+        let p = self.slots[k].pending.as_deref().expect("pending");
+        let st = p.back.as_ref().map_or(&p.post, |b| &b.post);
+        let c = lin1.clearance_m[k];
+        match st.motion {
+            Motion::Carried => c < -st.hysteresis_m,
+            _ => c > st.hysteresis_m,
+        }
+    }
+
+    /// Ends inside the step the spells of the pending flips whose particle
+    /// would flip back by the end of the retaken step `ends` (ending at
+    /// `t1`, clearances `lin1` there): the time of the flip back is the
+    /// root of the clearance against the threshold of the motion after the
+    /// pending flip, bisected on the step's interpolant from that flip, and
+    /// the particle takes the other motion after it ([`FlipBack`]: carried
+    /// after a rolling spell, rolling after a carried one), anchored there
+    /// as [`Self::flip_contact`] would anchor it. Returns false when a
+    /// particle flips back otherwise: a spell whose flip back flips back
+    /// again, a held particle, or a flip back whose next positional event
+    /// falls inside the step.
+    pub(super) fn set_pending_backs(
+        &mut self,
+        ends: &StepEnds,
+        t1: f64,
+        lin1: &Linearisation,
+    ) -> bool {
+        let back: Vec<usize> = self
+            .pending
+            .iter()
+            .copied()
+            .filter(|&k| self.pending_flips_back_k(k, lin1))
+            .collect();
+        for &k in &back {
             let p = self.slots[k].pending.as_deref().expect("pending");
-            let c = lin1.clearance_m[k];
-            match p.post.motion {
-                Motion::Carried => c < -p.post.hysteresis_m,
-                _ => c > p.post.hysteresis_m,
+            if p.back.is_some() || p.post.motion == Motion::Held {
+                return false;
             }
-        })
+        }
+        for k in back {
+            let (t_e, hyst, rolled) = {
+                let p = self.slots[k].pending.as_deref().expect("pending");
+                (p.t_e, p.post.hysteresis_m, p.post.motion == Motion::Rolling)
+            };
+            // Past the threshold of the motion after the pending flip.
+            let fired = |m: &mut Model, t: f64| {
+                let s = ((t - ends.t0_s) / ends.tau_s).clamp(0.0, 1.0);
+                let (z, v) = (ends.interp(s, 0), ends.interp(s, 1));
+                let c = m.particle_force(k, t, z, v, 0.0).clearance_m;
+                if rolled {
+                    c > hyst
+                } else {
+                    c < -hyst
+                }
+            };
+            // Flips back somewhere in (t_e, t1]: bisect to 1e-13 s.
+            let (mut lo, mut hi) = (t_e, t1);
+            while hi - lo > 1e-13 * (1.0 + t1) {
+                let mid = 0.5 * (lo + hi);
+                if fired(self, mid) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            let t_b = hi;
+            if t_b >= t1 - 1e-13 * (1.0 + t1) {
+                return false;
+            }
+            let s = ((t_b - ends.t0_s) / ends.tau_s).clamp(0.0, 1.0);
+            let z_b = ends.interp(s, 0);
+            let v_b = ends.interp(s, 1);
+            let kinds = self.kinds;
+            let slot = &self.slots[k];
+            let p = slot.pending.as_deref().expect("pending");
+            let h_b = local_gap_m(&self.tri, &p.post, t_b, z_b);
+            let phi_b = match p.rate_after() {
+                Some(rate) => 0.5 * (t_b - t_e) * (rate + self.omega_l * p.post.rho_m / h_b),
+                None => 0.0,
+            };
+            let to = if rolled {
+                Motion::Carried
+            } else {
+                Motion::Rolling
+            };
+            let mut post = p.post.clone();
+            post.rot_anchor = p.post.rotation(t_b, phi_b);
+            post.theta_anchor_rad = p.post.theta_rad(t_b);
+            post.t_anchor_s = t_b;
+            post.motion = to;
+            post.omega_pos_rad_per_s = if to == Motion::Rolling {
+                0.5 * self.omega_l
+            } else {
+                self.omega_l
+            };
+            let (current, next_interval) = if slot.transit.is_some() {
+                (Some(slot.next_interval), slot.next_interval + 1)
+            } else {
+                (slot.current, slot.next_interval)
+            };
+            let (t_pos, _) = next_positional(
+                &post,
+                current,
+                next_interval,
+                self.sector.theta_max_rad,
+                t_b,
+            );
+            if t_pos <= t1 + 1e-13 * (1.0 + t1) {
+                return false;
+            }
+            let mut post_grains = Vec::with_capacity(p.post_grains.len());
+            let mut post_h0_m = if to == Motion::Rolling {
+                p.post_h0_m
+            } else {
+                f64::NEG_INFINITY
+            };
+            for g0 in &p.post_grains {
+                let mut g = *g0;
+                g.rot_anchor = p.post.rotation_of(&g0.rot_anchor, t_b, phi_b);
+                if to == Motion::Carried {
+                    let table = kinds[g.kind].table.scaled(g.scale);
+                    g.ip =
+                        table.interpolant(&post.r_body_of(&g.rot_anchor, 0.0), &mut g.facet_hint);
+                    g.h0_m = table.table().curve(g.ip).h0_m();
+                    post_h0_m = post_h0_m.max(g.h0_m);
+                }
+                post_grains.push(g);
+            }
+            let rate_tb_per_s = (to == Motion::Rolling)
+                .then(|| self.omega_l * post.rho_m / local_gap_m(&self.tri, &post, t_b, z_b));
+            let pf = self.slots[k].pending.as_deref_mut().expect("pending");
+            pf.back = Some(FlipBack {
+                t_b,
+                post,
+                post_grains,
+                post_h0_m,
+                rate_tb_per_s,
+            });
+            // Clearance on the wrong side for the new motion, as in
+            // `flip_contact`.
+            let c = self.particle_force(k, t_b, z_b, v_b, 0.0).clearance_m;
+            let wrong_m = if to == Motion::Rolling {
+                c.max(0.0)
+            } else {
+                (-c).max(0.0)
+            };
+            let pf = self.slots[k].pending.as_deref_mut().expect("pending");
+            let b = pf.back.as_mut().expect("just set");
+            b.post.hysteresis_m = switch_threshold_m(to) + 2.0 * wrong_m;
+        }
+        true
     }
 
     /// Applies every pending flip at the end t1 of the accepted step: the
@@ -463,20 +614,40 @@ impl Model<'_> {
                 PendingPhi::RollingBefore { .. } => 0.0,
             };
             let slot = &mut self.slots[k];
-            slot.st = p.post;
-            for (i, g) in p.post_grains.iter().enumerate() {
-                slot.set_grain(i, g);
-            }
-            slot.h0_m = p.post_h0_m;
-            if slot.st.motion == Motion::Rolling {
+            let spell = p.back.is_some();
+            if p.post.motion == Motion::Rolling {
                 self.c.contact_onsets += 1;
                 self.c.first_contact_t_s.get_or_insert(p.t_e);
             } else {
                 self.c.contact_releases += 1;
             }
-            self.c.flips_in_step += 1;
+            let (post, post_grains, post_h0_m, phi1) = match p.back {
+                Some(b) => {
+                    let phi1 = match b.post.motion {
+                        Motion::Rolling => {
+                            self.c.contact_onsets += 1;
+                            let h = local_gap_m(&self.tri, &b.post, t1, y[0]);
+                            b.phi(t1, self.omega_l * b.post.rho_m / h)
+                        }
+                        _ => {
+                            self.c.contact_releases += 1;
+                            0.0
+                        }
+                    };
+                    (b.post, b.post_grains, b.post_h0_m, phi1)
+                }
+                None => (p.post, p.post_grains, p.post_h0_m, phi1),
+            };
+            slot.st = post;
+            for (i, g) in post_grains.iter().enumerate() {
+                slot.set_grain(i, g);
+            }
+            slot.h0_m = post_h0_m;
+            let n_flips = if spell { 2 } else { 1 };
+            self.c.flips_in_step += n_flips;
+            self.c.spells_in_step += u64::from(spell);
             if !slot.members.is_empty() {
-                self.c.body_flips_in_step += 1;
+                self.c.body_flips_in_step += n_flips;
             }
             y[3 + k] = phi1;
             self.schedule(k, t1);

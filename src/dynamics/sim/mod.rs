@@ -84,6 +84,10 @@ pub struct Counters {
     /// Of `flips_in_step`, those of statistical sample particles (bodies of
     /// members, docs/model.md §5.5).
     pub body_flips_in_step: u64,
+    /// Spells kept inside one step: a flip and its flip back (an onset and
+    /// its release, or a release and the next onset) both inside the step
+    /// (two of `flips_in_step`).
+    pub spells_in_step: u64,
     /// Entries into the footprint.
     pub footprint_entries: u64,
     /// Entries through a side edge with interference (force jumps on).
@@ -936,10 +940,12 @@ enum Retake {
 /// `EventSteps::InStep`: retakes the step (t, t1) with the contact flips
 /// `events` (located on the accepted trial step in `bufs`) applied inside
 /// it to their particles. Flips found on the retaken step are added and
-/// the step retaken again (at most three rounds). A held particle's
-/// release, an event at the step start, a flip back within the step or a
-/// positional event moved into the step by a flip make the step end at
-/// the earliest event instead (the exact scheme).
+/// the step retaken again, and so is the flip back of a particle whose
+/// pending flip begins a spell shorter than the rest of the step (at most
+/// four rounds). A held particle's release, an event at the step
+/// start, any other flip back within the step or a positional event moved
+/// into the step by a flip make the step end at the earliest event
+/// instead (the exact scheme).
 fn retake_in_step(
     model: &mut Model,
     t: f64,
@@ -949,7 +955,7 @@ fn retake_in_step(
     b: &mut StepBuffers,
     events: &mut Vec<(f64, usize)>,
 ) -> Retake {
-    for _round in 0..3 {
+    for _round in 0..4 {
         let start_tol = 1e-13 * (1.0 + t);
         if events
             .iter()
@@ -974,8 +980,14 @@ fn retake_in_step(
         }
         model.rhs(t1, b.y1, b.f1, Some(b.lin1));
         if model.pending_flips_back(b.lin1) {
-            model.clear_pending();
-            return Retake::EndsAtEvent;
+            // A spell (rolling or carried) shorter than the rest of the
+            // step: keep its flip back inside the step too, and retake.
+            if !model.set_pending_backs(&b.ends(t, step, y), t1, b.lin1) {
+                model.clear_pending();
+                return Retake::EndsAtEvent;
+            }
+            events.clear();
+            continue;
         }
         collect_events(model, &b.ends(t, step, y), b.lin0, b.lin1, events);
         if events.is_empty() {

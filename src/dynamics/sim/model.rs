@@ -104,6 +104,64 @@ pub(super) struct PendingFlip {
     /// The slot's h*(0) after the flip (the tallest grain's when carried), m.
     pub(super) post_h0_m: f64,
     pub(super) phi: PendingPhi,
+    /// The flip back that ends the spell begun by this flip inside the
+    /// same step, if any.
+    pub(super) back: Option<FlipBack>,
+}
+
+/// The flip back at `t_b` that ends, inside the same step, the spell a
+/// pending flip begins: a release after a pending onset (the slot is then
+/// carried in `post`, anchored at `t_b`, its orientation rolled by Φ(t_b)
+/// of the onset, with the grains' interpolants and h*(0) there) or an
+/// onset after a pending release (the slot rolls again from `t_b`).
+pub(super) struct FlipBack {
+    /// Time of the flip back, s.
+    pub(super) t_b: f64,
+    /// The state after the flip back (anchored at `t_b`).
+    pub(super) post: ParticleState,
+    /// Every grain after the flip back (see [`PendingFlip::post_grains`]).
+    pub(super) post_grains: Vec<Grain>,
+    /// The slot's h*(0) after the flip back (the tallest grain's when
+    /// carried), m.
+    pub(super) post_h0_m: f64,
+    /// When the slot rolls after the flip back: its rolling rate at `t_b`
+    /// (Φ from `t_b` by the trapezoidal rule, as [`PendingPhi::RollingAfter`]), 1/s.
+    pub(super) rate_tb_per_s: Option<f64>,
+}
+
+impl FlipBack {
+    /// Φ after the flip back at time t ≥ t_b, given the rolling rate
+    /// `rate_t` at t (0 when carried), rad.
+    #[inline]
+    pub(super) fn phi(&self, t: f64, rate_t: f64) -> f64 {
+        self.rate_tb_per_s
+            .map_or(0.0, |r| 0.5 * (t - self.t_b) * (r + rate_t))
+    }
+}
+
+/// Which of a pending flip's states holds at a time inside the step.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Phase {
+    /// No pending flip, or before it: the slot's own state.
+    Before,
+    /// After the flip (and before its flip back, if any).
+    After,
+    /// After the flip back that ends the spell.
+    Back,
+}
+
+impl PendingFlip {
+    /// The phase at time t.
+    #[inline]
+    pub(super) fn phase(&self, t: f64) -> Phase {
+        if t < self.t_e {
+            Phase::Before
+        } else if self.back.as_ref().is_some_and(|b| t >= b.t_b) {
+            Phase::Back
+        } else {
+            Phase::After
+        }
+    }
 }
 
 /// One grain of a slot as the force law reads it: a single particle's own
@@ -160,12 +218,15 @@ impl Slot {
         }
     }
 
-    /// Stores grain i's search hints: in the pending flip's grain after the
-    /// flip (`after`), else in the slot.
-    fn set_hints(&mut self, i: usize, after: bool, facet_hint: usize, segment_hint: usize) {
-        if after {
+    /// Stores grain i's search hints: in the pending flip's grain of
+    /// `phase` after the flip, else in the slot.
+    fn set_hints(&mut self, i: usize, phase: Phase, facet_hint: usize, segment_hint: usize) {
+        if phase != Phase::Before {
             if let Some(p) = self.pending.as_deref_mut() {
-                let g = &mut p.post_grains[i];
+                let g = match (phase, p.back.as_mut()) {
+                    (Phase::Back, Some(b)) => &mut b.post_grains[i],
+                    _ => &mut p.post_grains[i],
+                };
                 g.facet_hint = facet_hint;
                 g.segment_hint = segment_hint;
                 return;
@@ -613,6 +674,12 @@ impl<'a> Model<'a> {
         let slot = &self.slots[k];
         match slot.pending.as_deref() {
             None => (&slot.st, phi, slot.grain(i)),
+            Some(p) if p.phase(t) == Phase::Back => {
+                let b = p.back.as_ref().expect("phase Back");
+                let h = local_gap_m(&self.tri, &b.post, t, z2);
+                let phi = b.phi(t, self.omega_l * b.post.rho_m / h);
+                (&b.post, phi, b.post_grains[i])
+            }
             Some(p) if t >= p.t_e => {
                 let phi = match p.rate_after() {
                     Some(rate) => {
@@ -849,9 +916,17 @@ impl<'a> Model<'a> {
         }
         let pending = slot.pending.is_some();
         // A pending flip selects the state by time and supplies Φ.
-        let after = slot.pending.as_deref().is_some_and(|p| t >= p.t_e);
+        let phase = slot
+            .pending
+            .as_deref()
+            .map_or(Phase::Before, |p| p.phase(t));
+        let after = phase == Phase::After;
         let (h, col, motion, speed1, h0_slot) = {
             let (st, h0_slot) = match slot.pending.as_deref() {
+                Some(p) if phase == Phase::Back => {
+                    let b = p.back.as_ref().expect("phase Back");
+                    (&b.post, b.post_h0_m)
+                }
                 Some(p) if after => (&p.post, p.post_h0_m),
                 _ => (&slot.st, slot.h0_m),
             };
@@ -859,6 +934,9 @@ impl<'a> Model<'a> {
             let speed1 = omega_l * st.rho_m;
             let phi = match slot.pending.as_deref() {
                 None => phi,
+                Some(p) if phase == Phase::Back => {
+                    p.back.as_ref().expect("phase Back").phi(t, speed1 / h)
+                }
                 Some(p) if after => match p.rate_after() {
                     Some(rate) => 0.5 * (t - p.t_e) * (rate + speed1 / h),
                     None => 0.0,
@@ -888,6 +966,9 @@ impl<'a> Model<'a> {
         let mut h0_max = f64::NEG_INFINITY;
         for i in 0..slot.n_grains() {
             let g = match slot.pending.as_deref() {
+                Some(p) if phase == Phase::Back => {
+                    p.back.as_ref().expect("phase Back").post_grains[i]
+                }
                 Some(p) if after => p.post_grains[i],
                 _ => slot.grain(i),
             };
@@ -929,7 +1010,7 @@ impl<'a> Model<'a> {
                     mf.extrapolated = fl.extrapolated;
                 }
             }
-            slot.set_hints(i, after, facet_hint, segment_hint);
+            slot.set_hints(i, phase, facet_hint, segment_hint);
             if let Some(e) = each.as_deref_mut() {
                 e.push(mf);
             }
