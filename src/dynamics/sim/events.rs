@@ -2,11 +2,11 @@
 //! release) and the trial step.
 
 use super::model::{
-    local_gap_m, next_positional, FlipBack, Linearisation, Model, PendingFlip, PendingPhi,
+    local_gap_m, next_positional, FlipBack, Grain, Linearisation, Model, PendingFlip, PendingPhi,
 };
 use super::{error_norm, switch_threshold_m, EVENT_TOL_M};
 use crate::dynamics::integrator::{hermite, StepWork};
-use crate::dynamics::particles::Motion;
+use crate::dynamics::particles::{Motion, ParticleState};
 
 /// The two ends of an accepted step: the data of its cubic Hermite
 /// interpolant (dense output and event location).
@@ -340,55 +340,19 @@ impl Model<'_> {
         } else {
             0.0
         };
-        let mut post = pre.clone();
-        post.rot_anchor = pre.rotation(t_e, phi_e);
-        post.theta_anchor_rad = pre.theta_rad(t_e);
-        post.t_anchor_s = t_e;
-        post.motion = to;
-        post.omega_pos_rad_per_s = if to == Motion::Rolling {
-            0.5 * self.omega_l
-        } else {
-            self.omega_l
-        };
-        let slot = &self.slots[k];
+        let mut post = self.reanchored(pre, t_e, phi_e, to);
         // After an entry inside the step (before t_e: no event is located
         // off the footprint) the particle is in the entered interval.
-        let (current, next_interval) = if transit.is_some() {
+        if transit.is_some() {
             post.in_footprint = true;
-            (Some(slot.next_interval), slot.next_interval + 1)
-        } else {
-            (slot.current, slot.next_interval)
-        };
-        let (t_pos, _) = next_positional(
-            &post,
-            current,
-            next_interval,
-            self.sector.theta_max_rad,
-            t_e,
-        );
-        if t_pos <= t1 + 1e-13 * (1.0 + t1) {
+        }
+        if self.positional_by(k, &post, t_e, t1) {
             return false;
         }
-        // Every grain anchored at t_e; carried after the flip, with the
-        // interpolant of its orientation there (as `set_motion` gives).
-        let kinds = self.kinds;
-        let mut post_grains = Vec::with_capacity(slot.n_grains());
-        let mut post_h0_m = if to == Motion::Rolling {
-            slot.h0_m
-        } else {
-            f64::NEG_INFINITY
-        };
-        for i in 0..slot.n_grains() {
-            let mut g = slot.grain(i);
-            g.rot_anchor = slot.st.rotation_of(&g.rot_anchor, t_e, phi_e);
-            if to == Motion::Carried {
-                let table = kinds[g.kind].table.scaled(g.scale);
-                g.ip = table.interpolant(&post.r_body_of(&g.rot_anchor, 0.0), &mut g.facet_hint);
-                g.h0_m = table.table().curve(g.ip).h0_m();
-                post_h0_m = post_h0_m.max(g.h0_m);
-            }
-            post_grains.push(g);
-        }
+        let slot = &self.slots[k];
+        let grains: Vec<Grain> = (0..slot.n_grains()).map(|i| slot.grain(i)).collect();
+        let (post_grains, post_h0_m) =
+            self.flipped_grains(pre, &grains, slot.h0_m, &post, t_e, phi_e);
         let phi = if to == Motion::Rolling {
             let rate = self.omega_l * post.rho_m / local_gap_m(&self.tri, &post, t_e, z_e);
             PendingPhi::RollingAfter {
@@ -429,6 +393,76 @@ impl Model<'_> {
         for k in std::mem::take(&mut self.pending) {
             self.slots[k].pending = None;
         }
+    }
+
+    /// `from` re-anchored at time `t` (rolled by `phi`, rad) in the motion
+    /// `to`: the state after a flip at `t`.
+    fn reanchored(&self, from: &ParticleState, t: f64, phi: f64, to: Motion) -> ParticleState {
+        let mut post = from.clone();
+        post.rot_anchor = from.rotation(t, phi);
+        post.theta_anchor_rad = from.theta_rad(t);
+        post.t_anchor_s = t;
+        post.motion = to;
+        post.omega_pos_rad_per_s = if to == Motion::Rolling {
+            0.5 * self.omega_l
+        } else {
+            self.omega_l
+        };
+        post
+    }
+
+    /// Whether slot k's next positional event in the state `post` (from
+    /// time `t`) falls by the step end `t1`: a flip that moves it there
+    /// must end the step instead.
+    fn positional_by(&self, k: usize, post: &ParticleState, t: f64, t1: f64) -> bool {
+        let slot = &self.slots[k];
+        // After an entry inside the step the particle is in the entered interval.
+        let (current, next_interval) = if slot.transit.is_some() {
+            (Some(slot.next_interval), slot.next_interval + 1)
+        } else {
+            (slot.current, slot.next_interval)
+        };
+        let (t_pos, _) =
+            next_positional(post, current, next_interval, self.sector.theta_max_rad, t);
+        t_pos <= t1 + 1e-13 * (1.0 + t1)
+    }
+
+    /// The `grains` of a slot in state `from`, anchored at the flip time
+    /// `t` (rolled by `phi`) for the state `post`; carried after the flip,
+    /// each with the interpolant of its orientation there (as `set_motion`
+    /// gives). Returns them with the slot's h*(0) after the flip
+    /// (`rolling_h0_m` when it rolls, the tallest grain's when carried).
+    fn flipped_grains(
+        &self,
+        from: &ParticleState,
+        grains: &[Grain],
+        rolling_h0_m: f64,
+        post: &ParticleState,
+        t: f64,
+        phi: f64,
+    ) -> (Vec<Grain>, f64) {
+        let carried = post.motion == Motion::Carried;
+        let mut h0_m = if carried {
+            f64::NEG_INFINITY
+        } else {
+            rolling_h0_m
+        };
+        let out = grains
+            .iter()
+            .map(|g0| {
+                let mut g = *g0;
+                g.rot_anchor = from.rotation_of(&g0.rot_anchor, t, phi);
+                if carried {
+                    let table = self.kinds[g.kind].table.scaled(g.scale);
+                    g.ip =
+                        table.interpolant(&post.r_body_of(&g.rot_anchor, 0.0), &mut g.facet_hint);
+                    g.h0_m = table.table().curve(g.ip).h0_m();
+                    h0_m = h0_m.max(g.h0_m);
+                }
+                g
+            })
+            .collect();
+        (out, h0_m)
     }
 
     /// Whether a pending flip's particle would flip back by the end of
@@ -512,7 +546,6 @@ impl Model<'_> {
             let s = ((t_b - ends.t0_s) / ends.tau_s).clamp(0.0, 1.0);
             let z_b = ends.interp(s, 0);
             let v_b = ends.interp(s, 1);
-            let kinds = self.kinds;
             let slot = &self.slots[k];
             let p = slot.pending.as_deref().expect("pending");
             let h_b = local_gap_m(&self.tri, &p.post, t_b, z_b);
@@ -525,49 +558,12 @@ impl Model<'_> {
             } else {
                 Motion::Rolling
             };
-            let mut post = p.post.clone();
-            post.rot_anchor = p.post.rotation(t_b, phi_b);
-            post.theta_anchor_rad = p.post.theta_rad(t_b);
-            post.t_anchor_s = t_b;
-            post.motion = to;
-            post.omega_pos_rad_per_s = if to == Motion::Rolling {
-                0.5 * self.omega_l
-            } else {
-                self.omega_l
-            };
-            let (current, next_interval) = if slot.transit.is_some() {
-                (Some(slot.next_interval), slot.next_interval + 1)
-            } else {
-                (slot.current, slot.next_interval)
-            };
-            let (t_pos, _) = next_positional(
-                &post,
-                current,
-                next_interval,
-                self.sector.theta_max_rad,
-                t_b,
-            );
-            if t_pos <= t1 + 1e-13 * (1.0 + t1) {
+            let post = self.reanchored(&p.post, t_b, phi_b, to);
+            if self.positional_by(k, &post, t_b, t1) {
                 return false;
             }
-            let mut post_grains = Vec::with_capacity(p.post_grains.len());
-            let mut post_h0_m = if to == Motion::Rolling {
-                p.post_h0_m
-            } else {
-                f64::NEG_INFINITY
-            };
-            for g0 in &p.post_grains {
-                let mut g = *g0;
-                g.rot_anchor = p.post.rotation_of(&g0.rot_anchor, t_b, phi_b);
-                if to == Motion::Carried {
-                    let table = kinds[g.kind].table.scaled(g.scale);
-                    g.ip =
-                        table.interpolant(&post.r_body_of(&g.rot_anchor, 0.0), &mut g.facet_hint);
-                    g.h0_m = table.table().curve(g.ip).h0_m();
-                    post_h0_m = post_h0_m.max(g.h0_m);
-                }
-                post_grains.push(g);
-            }
+            let (post_grains, post_h0_m) =
+                self.flipped_grains(&p.post, &p.post_grains, p.post_h0_m, &post, t_b, phi_b);
             let rate_tb_per_s = (to == Motion::Rolling)
                 .then(|| self.omega_l * post.rho_m / local_gap_m(&self.tri, &post, t_b, z_b));
             let pf = self.slots[k].pending.as_deref_mut().expect("pending");
