@@ -52,8 +52,12 @@ pub fn sphere_manifest(root: &Path, backend: &FreeFem) -> PathBuf {
                     * 2.0
                     * std::f64::consts::PI
                     * RADIUS_M);
-            let (mesh, control) =
+            let (mut mesh, control) =
                 levels::mesh_and_control(AccuracyLevel::Draft, &material, a, 2.0 * d_est, FORCE_N);
+            // These tests exercise the executors, not the mesh: without the
+            // contact cover each job is a short point-graded run, which suits
+            // a sphere (its contact grows from the first point).
+            mesh.cover_cells = 0;
             let id = format!("o{i:02}-{}", body.tag());
             let input = JobInput {
                 material,
