@@ -66,6 +66,20 @@ fn run_config(
     (h0 / s, f / cfg.f_g_n, n_fp, n_eval)
 }
 
+/// The dead weight is carried in both runs (mean F_N / F_g within 2 % over
+/// the window), and nine times the grains put about nine times as many at
+/// the footprint.
+fn carried_with_nine_times_the_footprint(f1: f64, f9: f64, fp1: f64, fp9: f64) {
+    assert!(
+        (f1 - 1.0).abs() < 0.02 && (f9 - 1.0).abs() < 0.02,
+        "{f1} {f9}"
+    );
+    assert!(
+        (fp9 / fp1 / 9.0 - 1.0).abs() < 0.25,
+        "{fp1:.1} vs {fp9:.1} at the footprint"
+    );
+}
+
 #[test]
 fn similarity_scaled_grains_give_gaps_proportional_to_the_grain_size() {
     let lib = ellipsoid();
@@ -79,16 +93,7 @@ fn similarity_scaled_grains_give_gaps_proportional_to_the_grain_size() {
         (h9 / h1 - 1.0).abs() < 0.05,
         "h0/s: {h1:.4e} (30 grains) vs {h9:.4e} (270 grains)"
     );
-    // The dead weight is carried in both (mean F_N = F_g over the window).
-    assert!(
-        (f1 - 1.0).abs() < 0.02 && (f9 - 1.0).abs() < 0.02,
-        "{f1} {f9}"
-    );
-    // Nine times the grains: about nine times as many under the footprint.
-    assert!(
-        (fp9 / fp1 / 9.0 - 1.0).abs() < 0.25,
-        "{fp1:.1} vs {fp9:.1} at the footprint"
-    );
+    carried_with_nine_times_the_footprint(f1, f9, fp1, fp9);
     // Only part of them is evaluated per rhs (the carried ones far below the
     // gap sleep), and never more than are at the footprint.
     assert!(
@@ -117,13 +122,6 @@ fn machine_scaled_in_plan_keeps_test_1_gap_and_load() {
         (h9 / h1 - 1.0).abs() < 0.05,
         "h0: {h1:.4e} m (test 1) vs {h9:.4e} m (machine × 3)"
     );
-    assert!(
-        (f1 - 1.0).abs() < 0.02 && (f9 - 1.0).abs() < 0.02,
-        "{f1} {f9}"
-    );
-    assert!(
-        (fp9 / fp1 / 9.0 - 1.0).abs() < 0.25,
-        "{fp1:.1} vs {fp9:.1} at the footprint"
-    );
+    carried_with_nine_times_the_footprint(f1, f9, fp1, fp9);
     assert!(ev9 < fp9, "evaluated {ev9:.1}/{fp9:.1}");
 }
