@@ -9,7 +9,8 @@
 //!
 //! With `--against LIBRARY` the jobs of that library (by id, its provenance
 //! names their cached results) are printed next to the manifest's, with
-//! the approach Δz at 1 / 10 / 30 / 100 N of both.
+//! the approach Δz at 1 / 10 / 30 / 100 / 1 000 / 5 000 N of both, and the
+//! solver CPU of both.
 //!
 //! ```sh
 //! cargo run --release --example fe_pressure_bound -- \
@@ -100,7 +101,7 @@ fn main() -> anyhow::Result<()> {
         }
         None => BTreeMap::new(),
     };
-    let forces = [1.0, 10.0, 30.0, 100.0];
+    let forces = [1.0, 10.0, 30.0, 100.0, 1000.0, 5000.0];
     print!("{:<8} {:<7}", "job", "kind");
     for d in &a.depths_um {
         print!(" {:>7}", format!("{d}um"));
@@ -110,7 +111,7 @@ fn main() -> anyhow::Result<()> {
         for d in &a.depths_um {
             print!(" {:>7}", format!("{d}um"));
         }
-        print!("  | dz new/against at 1/10/30/100 N");
+        print!("  | dz new/against at 1/10/30/100/1k/5k N | CPU s new/against");
     }
     println!();
     let mut groups: BTreeMap<(String, &'static str), Vec<f64>> = BTreeMap::new();
@@ -172,6 +173,7 @@ fn main() -> anyhow::Result<()> {
                 print!(" {}", fmt(q, 5, 2));
                 row.push(q.unwrap_or(f64::NAN));
             }
+            print!(" | {:.0}/{:.0}", res.solver_cpu_s, o.solver_cpu_s);
             dz_ratio.entry((kind.clone(), body)).or_default().push(row);
         }
         println!();
@@ -201,7 +203,7 @@ fn main() -> anyhow::Result<()> {
         n_over.0, n_over.1
     );
     if !dz_ratio.is_empty() {
-        println!("\ndz new/against, median per force 1/10/30/100 N:");
+        println!("\ndz new/against, median per force 1/10/30/100/1k/5k N:");
         for (k, rows) in &dz_ratio {
             print!("  {:<7} {:<6}", k.0, k.1);
             for c in 0..forces.len() {
