@@ -29,8 +29,17 @@ fn lapping_scene_shortened_keeps_its_invariants() {
         root: repo().to_owned(),
         ..RunOptions::default()
     };
+    let sphere_lib = repo().join("results/sphere-1500um/draft-dolfinx/library.json");
+    let sphere_before = std::fs::read(&sphere_lib).unwrap();
     let run = run_scene(&s, out.path(), &opts).unwrap();
     assert!(!run.library_analytic, "{}", run.library_label);
+    // Resolving the shipped sphere library from its cached jobs rebuilds
+    // the same library and leaves the tracked file as it is.
+    assert!(
+        std::fs::read(&sphere_lib).unwrap() == sphere_before,
+        "running the scene rewrote {}",
+        sphere_lib.display()
+    );
 
     // Mean F_N ≈ F_g once the specimen has settled (3 kg on the grains).
     let ts = &run.sim.timeseries;

@@ -411,12 +411,18 @@ pub fn library(
             cause,
         }
     })?;
-    lib.save(&plan.library_path).map_err(|e| {
-        fail(
-            scene,
-            format!("cannot write {}: {e}", plan.library_path.display()),
-        )
-    })?;
+    // The same cached jobs give the same library: leave a saved (e.g.
+    // shipped) file with the same text untouched, so resolving a scene
+    // writes nothing then.
+    let text = serde_json::to_string_pretty(&lib).map_err(|e| fail(scene, e))?;
+    if std::fs::read(&plan.library_path).ok().as_deref() != Some(text.as_bytes()) {
+        crate::util::atomic_write(&plan.library_path, text.as_bytes()).map_err(|e| {
+            fail(
+                scene,
+                format!("cannot write {}: {e}", plan.library_path.display()),
+            )
+        })?;
+    }
     Ok(ResolvedLibrary {
         label: sphere_label(&plan.library_path, &lib),
         library: lib,
@@ -480,7 +486,13 @@ fn sphere_provenance(
             "fe_orientations": 1,
             "note": SPHERE_FE_NOTE,
             "radius_m": plan.radius_m,
-            "manifest": plan.manifest_path.display().to_string(),
+            "manifest": plan
+                .results_dir
+                .parent()
+                .and_then(|root| plan.manifest_path.strip_prefix(root).ok())
+                .unwrap_or(&plan.manifest_path)
+                .display()
+                .to_string(),
             "manifest_hash": manifest.content_hash(),
             "grid": {
                 "policy": "common",
