@@ -75,6 +75,19 @@ pub fn atomic_write_json<T: serde::Serialize>(path: &Path, value: &T) -> std::io
     atomic_write(path, text.as_bytes())
 }
 
+/// [`atomic_write_json`], unless `path` already holds exactly that text
+/// (then the file, e.g. a tracked one, is left untouched).
+pub fn atomic_write_json_if_changed<T: serde::Serialize>(
+    path: &Path,
+    value: &T,
+) -> std::io::Result<()> {
+    let text = serde_json::to_string_pretty(value).map_err(std::io::Error::other)?;
+    if std::fs::read(path).ok().as_deref() == Some(text.as_bytes()) {
+        return Ok(());
+    }
+    atomic_write(path, text.as_bytes())
+}
+
 /// `data` as NumPy `.npy` bytes: a C-order array of `shape` with the
 /// element type's little-endian dtype (`<f8` for f64, `<f4` for f32),
 /// written by `npyz` (format 1.0, header padded to 64 bytes).

@@ -411,18 +411,14 @@ pub fn library(
             cause,
         }
     })?;
-    // The same cached jobs give the same library: leave a saved (e.g.
-    // shipped) file with the same text untouched, so resolving a scene
-    // writes nothing then.
-    let text = serde_json::to_string_pretty(&lib).map_err(|e| fail(scene, e))?;
-    if std::fs::read(&plan.library_path).ok().as_deref() != Some(text.as_bytes()) {
-        crate::util::atomic_write(&plan.library_path, text.as_bytes()).map_err(|e| {
-            fail(
-                scene,
-                format!("cannot write {}: {e}", plan.library_path.display()),
-            )
-        })?;
-    }
+    // The same cached jobs give the same library: a saved (e.g. shipped)
+    // file with the same text is left untouched.
+    crate::util::atomic_write_json_if_changed(&plan.library_path, &lib).map_err(|e| {
+        fail(
+            scene,
+            format!("cannot write {}: {e}", plan.library_path.display()),
+        )
+    })?;
     Ok(ResolvedLibrary {
         label: sphere_label(&plan.library_path, &lib),
         library: lib,
